@@ -48,3 +48,50 @@ def test_batch_blends_between_bound_maps(setup):
     hi = simulate(replace(car, cvt_loss=look["upper"]), cyc, "driver").l_per_100km
     assert b["l_per_100km"][0] == pytest.approx(lo, rel=1e-9) and b["l_per_100km"][2] == pytest.approx(hi, rel=1e-9)
     assert b["l_per_100km"][0] <= b["l_per_100km"][1] <= b["l_per_100km"][2]
+
+
+def test_batch_reproduces_the_energy_audit_and_the_new_parameters(setup):
+    car, look = setup
+    cyc = get_cycle("udc")
+    from benchkit.sim.road import RoadLoad
+    from benchkit.sim.schedule import SpeedSchedule
+
+    b = simulate_batch(car, cyc, "driver", ratio_min=np.array([car.ratio_min, 0.5]),
+                       ratio_max=np.array([car.ratio_max, 2.2]), schedule_speed_scale=np.array([1.0, 1.1]),
+                       road_load_scale=np.array([1.0, 1.2]))
+    s = car.schedule
+    variant = replace(car, ratio_min=0.5, ratio_max=2.2, road=RoadLoad(1.2 * car.road.f0_n, 1.2 * car.road.f1_n_per_kmh,
+                                                                        1.2 * car.road.f2_n_per_kmh2),
+                      schedule=SpeedSchedule(s.vehicle_speeds_kmh, s.throttles_pct,
+                                             [[1.1 * x for x in row] for row in s.input_speed_rpm]))
+    for j, dl in enumerate((car, variant)):
+        single = simulate(dl, cyc, "driver")
+        # same equations in the same order; the schedule factor is applied after the bilinear
+        # lookup here and before it in the single run, so agreement is to rounding, not bitwise
+        assert b["l_per_100km"][j] == pytest.approx(single.l_per_100km, rel=1e-9)
+        for k, val in single.audit.items():
+            assert b[k][j] == pytest.approx(val, rel=1e-9, abs=1e-3), k  # 1 mJ: far below any audit term
+        assert b["audit_residual"][j] == pytest.approx(single.audit_residual, abs=1e-9)
+        assert b["seconds_outside_tolerance"][j] == single.trace["seconds_outside_tolerance"]
+    # the energy balance closes to the single run's tolerance (tests/sim/test_forward_model.py)
+    assert np.all(np.abs(b["audit_residual"]) < 0.005)
+    assert b["l_per_100km"][1] > b["l_per_100km"][0]  # 20 % more road load and a faster engine: more fuel
+
+
+def test_a_variant_does_not_depend_on_its_batch_mates(setup):
+    """Bit for bit: the sweep's backends chunk variants differently and must agree exactly."""
+    car, look = setup
+    cyc = get_cycle("eudc")
+    masses, blends = np.array([1500.0, 1681.0, 1900.0, 2100.0]), np.array([-1.0, 0.0, 0.5, 1.0])
+    kw = {"lower_loss": look["lower"], "upper_loss": look["upper"]}
+    together = simulate_batch(car, cyc, "driver", mass_kg=masses, loss_blend=blends, **kw)
+    for j in range(4):
+        alone = simulate_batch(car, cyc, "driver", mass_kg=masses[j:j + 1], loss_blend=blends[j:j + 1], **kw)
+        pd.testing.assert_frame_equal(alone.reset_index(drop=True), together.iloc[[j]].reset_index(drop=True),
+                                      check_exact=True)
+
+
+def test_batch_rejects_an_empty_ratio_range(setup):
+    car, _ = setup
+    with pytest.raises(ValueError, match="variant 1: ratio_min 2.5 must be below ratio_max 2.4"):
+        simulate_batch(car, get_cycle("udc"), ratio_min=np.array([0.4, 2.5]), ratio_max=np.array([2.6, 2.4]))
