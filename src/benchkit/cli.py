@@ -23,6 +23,7 @@ from benchkit.io.errors import InputError
 from benchkit.maps.cli import register as register_maps
 from benchkit.pipeline.cli import register as register_pipeline
 from benchkit.sim.cli import register as register_sim
+from benchkit.sweep.cli import register as register_sweep
 
 app = typer.Typer(
     add_completion=False,
@@ -149,6 +150,7 @@ register_sim(app)
 register_fleet(app)
 register_pipeline(app)
 register_diagnose(app)
+register_sweep(app)
 
 
 if __name__ == "__main__":  # pragma: no cover

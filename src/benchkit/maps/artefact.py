@@ -296,3 +296,21 @@ def find_artefact(processed: str | Path, campaign: str | None = None, version: s
         raise InputError(maps_dir(root, campaign), "no map artefact for this campaign; campaigns "
                          f"with one: {', '.join(with_maps) or 'none'} (run `benchkit maps build {root}`)")
     return read_artefact(maps_dir(root, campaign), version)
+
+
+#: the bundled sample campaign: used when no campaign is named and it has a map
+DEFAULT_CAMPAIGN = "paper-sample"
+
+
+def load_lookups(processed: str | Path, campaign: str | None = None, version: str = "latest",
+                 method: str = "piecewise") -> tuple["MapArtefact", dict]:
+    """The artefact and its mean, lower- and upper-bound lookups (``{"mean": MapLookup, ...}``).
+
+    Without ``campaign``: :data:`DEFAULT_CAMPAIGN` when it has a map, else the only campaign with one.
+    """
+    from benchkit.maps.lookup import MapLookup
+
+    if campaign is None and list_versions(maps_dir(processed, DEFAULT_CAMPAIGN)):
+        campaign = DEFAULT_CAMPAIGN
+    art = find_artefact(processed, campaign, version)
+    return art, {b: MapLookup(art.maps, method, bound=b) for b in ("mean", "lower", "upper")}

@@ -161,6 +161,8 @@ class MapLookup:
         self.k_lo = loss[:, :, 0] / tq[0]  # rule 4: L(T) = L(T_1) T / T_1
         self._l, self._tql, self._rl = loss.tolist(), tq.tolist(), self.ratios.tolist()
         self._shi, self._klo = self.slope_hi.tolist(), self.k_lo.tolist()
+        self._flat = (np.ascontiguousarray(loss).ravel(), np.ascontiguousarray(self.slope_hi).ravel(),
+                      np.ascontiguousarray(self.k_lo).ravel())
 
     # --- scalar fast path ---------------------------------------------------------------
     def _loss_scalar(self, ratio: float, speed_rpm: float, torque_nm: float) -> float:
@@ -200,36 +202,44 @@ class MapLookup:
 
     # --- array path ---------------------------------------------------------------------
     def _loss_array(self, ratio: np.ndarray, speed_rpm: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:
+        # the same arithmetic as the scalar path; flat ``take`` and min/max instead of 3-D fancy
+        # indexing and np.clip (the simulator's batch calls this several times per time step)
         ratio, speed_rpm, torque_nm = np.broadcast_arrays(
             np.asarray(ratio, dtype=float), np.asarray(speed_rpm, dtype=float),
             np.asarray(torque_nm, dtype=float))
         tq, rl = self.tq, self.ratios
+        nb, nr, nt = self.loss.shape
         t = np.abs(torque_nm)  # rule 5
-        j = np.clip(np.searchsorted(tq, t, side="right") - 1, 0, tq.size - 2)
+        j = np.minimum(np.maximum(np.searchsorted(tq, t, side="right") - 1, 0), tq.size - 2)
         v = (t - tq[j]) / (tq[j + 1] - tq[j])
         hi, low = t >= tq[-1], t < tq[0]
         dt = np.where(hi, t - tq[-1], t)
-        r = np.clip(ratio, rl[0], rl[-1])  # rule 1
-        i = np.clip(np.searchsorted(rl, r, side="right") - 1, 0, rl.size - 2)
+        r = np.minimum(np.maximum(ratio, rl[0]), rl[-1])  # rule 1
+        i = np.minimum(np.maximum(np.searchsorted(rl, r, side="right") - 1, 0), rl.size - 2)
         u = (r - rl[i]) / (rl[i + 1] - rl[i])
         s0, s1, w = self.rule.array(speed_rpm)
-        s0 = np.clip(s0, 0, self.loss.shape[0] - 1)
-        s1 = np.clip(s1, 0, self.loss.shape[0] - 1)
-        L = self.loss
+        s0 = np.minimum(np.maximum(s0, 0), nb - 1)
+        L, shi, klo = self._flat
 
         def row(s: np.ndarray, k: np.ndarray) -> np.ndarray:
-            a, b = L[s, k, j], L[s, k, j + 1]
+            sk = s * nr + k
+            base = sk * nt + j
+            a, b = L.take(base), L.take(base + 1)
             inner = a + v * (b - a)
-            upper = L[s, k, -1] + self.slope_hi[s, k] * dt  # rule 3
-            return np.where(hi, upper, np.where(low, self.k_lo[s, k] * dt, inner))  # rule 4
+            upper = L.take(sk * nt + (nt - 1)) + shi.take(sk) * dt  # rule 3
+            return np.where(hi, upper, np.where(low, klo.take(sk) * dt, inner))  # rule 4
 
         r00, r01 = row(s0, i), row(s0, i + 1)
         band0 = r00 + u * (r01 - r00)
-        r10, r11 = row(s1, i), row(s1, i + 1)
-        band1 = r10 + u * (r11 - r10)
-        out = np.where(w == 0.0, band0, band0 + w * (band1 - band0))
+        if w.any():  # a second band only where the method weights one (never for piecewise)
+            s1 = np.minimum(np.maximum(s1, 0), nb - 1)
+            r10, r11 = row(s1, i), row(s1, i + 1)
+            band1 = r10 + u * (r11 - r10)
+            out = np.where(w == 0.0, band0, band0 + w * (band1 - band0))
+        else:
+            out = band0
         bad = np.isnan(ratio) | np.isnan(speed_rpm) | np.isnan(torque_nm)
-        return np.where(bad, np.nan, out)
+        return np.where(bad, np.nan, out) if bad.any() else out
 
     # --- public -------------------------------------------------------------------------
     def torque_loss_nm(self, ratio, input_speed_rpm, input_torque_nm):

@@ -22,7 +22,7 @@ import pandas as pd
 from benchkit.sim.cycles import Cycle
 from benchkit.sim.driver import get_driver
 from benchkit.sim.engine import GASOLINE_LHV_J_PER_G, RPM_TO_RADS, Engine
-from benchkit.sim.interp import bilinear_array
+from benchkit.sim.interp import bilinear_array, clip
 from benchkit.sim.loop import AUDIT, MAX_DT_S, trace_deviation
 from benchkit.sim.model import CvtLoss, Driveline
 from benchkit.sim.road import G
@@ -52,7 +52,7 @@ class _EngineV:
 
     def throttle_for(self, t, n):
         tm = np.interp(n, self.n, self.tm)
-        return np.clip(100.0 * (t - tm) / (np.interp(n, self.n, self.tmax) - tm), 0.0, 100.0)
+        return clip(100.0 * (t - tm) / (np.interp(n, self.n, self.tmax) - tm), 0.0, 100.0)
 
     def accessory(self, n):
         return np.interp(n, self.acc_n, self.acc_t)
@@ -85,7 +85,7 @@ def _target_speed(s: SpeedSchedule, v_kmh, pedal):
 
 def _ratio_for(n_rpm, v_kmh, r, i0, lo, hi):
     i = n_rpm * 0.377 * r / (np.maximum(v_kmh, 1e-9) * i0)
-    return np.where(v_kmh <= 0.5, hi, np.clip(i, lo, hi))
+    return np.where(v_kmh <= 0.5, hi, clip(i, lo, hi))
 
 
 def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_kg=None, final_drive_ratio=None,
@@ -189,18 +189,18 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
         # driver (as benchkit.sim.driver.Driver.force)
         ff = m_eff * a_ref_all[k] + road(np.full(nv, v_ref_all[k]), grade)
         err = v_ahead_all[k] - v
-        integral = np.clip(integral + (v_ref_all[k] - v) * dt_s, -p.integral_limit_mps_s, p.integral_limit_mps_s)
+        integral = clip(integral + (v_ref_all[k] - v) * dt_s, -p.integral_limit_mps_s, p.integral_limit_mps_s)
         integral = np.where((v_ahead_all[k] <= 0.0) & (v <= 0.05), 0.0, integral)
         f_dem = ff + m_eff * (p.kp_per_s * err + p.ki_per_s2 * integral)
         if k > 0 and p.force_rate_n_per_s != float("inf"):
             step_f = p.force_rate_n_per_s * dt_s
-            f_dem = np.clip(f_dem, last_f - step_f, last_f + step_f)
+            f_dem = clip(f_dem, last_f - step_f, last_f + step_f)
         last_f = f_dem
         f_avail = np.minimum(p_max * 0.9 / np.maximum(v, 1.0), t_peak * r_hi * i0 / r)
-        pedal = np.clip(100.0 * f_dem / f_avail, 0.0, 100.0)
+        pedal = clip(100.0 * f_dem / f_avail, 0.0, 100.0)
         target = target_ratio(v_kmh, pedal)
         step = m.ratio_rate_per_s * dt_s
-        new_ratio = ratio + np.clip(target - ratio, -step, step)
+        new_ratio = ratio + clip(target - ratio, -step, step)
         didt = (new_ratio - ratio) / dt_s
         ratio = new_ratio
         m_eff = m_out + j_side * (ratio * i0 / r) ** 2

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from benchkit.io.errors import InputError
 from benchkit.io.vehicle import VehicleSpec
 from benchkit.sim.engine import engine_from_files
 from benchkit.sim.model import CvtLoss, Driveline
@@ -42,3 +43,26 @@ def driveline_from_vehicle(spec: VehicleSpec, base_dir: str | Path, cvt_loss: Cv
         schedule = read_schedule_csv(base / spec.cvt_schedule)
     dl.schedule = schedule if schedule is not None else variogram_for(dl)
     return dl
+
+
+#: the vehicle presets benchkit bundles
+PRESETS = ("paper-car",)
+
+
+def build_driveline(preset: str | None, vehicle: str | Path | None, cvt_loss: CvtLoss,
+                    schedule_csv: str | Path | None = None) -> Driveline:
+    """The driveline of a ``vehicle.json`` or of a preset (default ``paper-car``), with ``cvt_loss``.
+
+    ``schedule_csv`` (a ratio-schedule CSV) replaces the vehicle's schedule.
+    """
+    schedule = read_schedule_csv(schedule_csv) if schedule_csv else None
+    if vehicle is not None:
+        from benchkit.io.vehicle import read_vehicle
+
+        spec, base = read_vehicle(vehicle)
+        return driveline_from_vehicle(spec, base, cvt_loss, schedule)
+    if preset not in (None, *PRESETS):
+        raise InputError(preset, f"unknown preset; available: {', '.join(PRESETS)}")
+    from benchkit.sim.presets import paper_car
+
+    return paper_car(cvt_loss, schedule)

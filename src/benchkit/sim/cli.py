@@ -11,34 +11,16 @@ import typer
 from benchkit.cli_output import emit_json, err, fail
 from benchkit.io.errors import InputError
 
-DEFAULT_CAMPAIGN = "paper-sample"
-
-
 def _lookups(processed: Path, campaign: Optional[str], version: str, method: str):
-    from benchkit.maps.artefact import find_artefact, list_versions, maps_dir
-    from benchkit.maps.lookup import MapLookup
+    from benchkit.maps.artefact import load_lookups
 
-    if campaign is None and list_versions(maps_dir(processed, DEFAULT_CAMPAIGN)):
-        campaign = DEFAULT_CAMPAIGN  # the bundled sample campaign, when it has a map
-    art = find_artefact(processed, campaign, version)
-    return art, {b: MapLookup(art.maps, method, bound=b) for b in ("mean", "lower", "upper")}
+    return load_lookups(processed, campaign, version, method)
 
 
 def _driveline(preset: Optional[str], vehicle: Optional[Path], loss, schedule_csv: Optional[Path]):
-    from benchkit.sim.schedule import read_schedule_csv
+    from benchkit.sim.build import build_driveline
 
-    schedule = read_schedule_csv(schedule_csv) if schedule_csv else None
-    if vehicle is not None:
-        from benchkit.io.vehicle import read_vehicle
-        from benchkit.sim.build import driveline_from_vehicle
-
-        spec, base = read_vehicle(vehicle)
-        return driveline_from_vehicle(spec, base, loss, schedule)
-    if preset not in (None, "paper-car"):
-        raise InputError(preset, "unknown preset; available: paper-car")
-    from benchkit.sim.presets import paper_car
-
-    return paper_car(loss, schedule)
+    return build_driveline(preset, vehicle, loss, schedule_csv)
 
 
 def register(app: typer.Typer) -> None:

@@ -80,6 +80,24 @@ class Engine:
         return bilinear(self.fuel_speeds_rpm, self.fuel_torques_nm, self.fuel_g_per_s, n_rpm, torque_nm)
 
 
+def scale_engine(engine: Engine, scale: float) -> Engine:
+    """The engine scaled by ``scale`` in torque, speeds kept: the displacement scaling of the
+    ``paper-car`` preset (``benchkit.sim.presets``), applied to any engine.
+
+    T_max' = s T_max, T_M' = s T_M (friction scales with displacement), and the fuel map
+    fuel'(n, T') = s fuel(n, T'/s): the same BSFC at the same relative load. Accessory torque,
+    idle and cut-off speeds are kept.
+    """
+    if not scale > 0:
+        raise ValueError(f"engine scale must be > 0, got {scale:g}")
+    from dataclasses import replace
+
+    return replace(engine, max_torque_nm=[scale * t for t in engine.max_torque_nm],
+                   motoring_torque_nm=[scale * t for t in engine.motoring_torque_nm],
+                   fuel_torques_nm=[scale * t for t in engine.fuel_torques_nm],
+                   fuel_g_per_s=[[scale * z for z in row] for row in engine.fuel_g_per_s])
+
+
 def _read_csv(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
     try:
         df = pd.read_csv(path)

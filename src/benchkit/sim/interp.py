@@ -36,10 +36,16 @@ def bilinear(xs: list[float], ys: list[float], z: list[list[float]], x: float, y
 def bilinear_array(xs, ys, z, x, y):
     """:func:`bilinear` for arrays ``x``, ``y`` (broadcast)."""
     xs, ys, z = np.asarray(xs), np.asarray(ys), np.asarray(z)
-    x = np.clip(x, xs[0], xs[-1])
-    y = np.clip(y, ys[0], ys[-1])
-    i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
-    j = np.clip(np.searchsorted(ys, y, side="right") - 1, 0, len(ys) - 2)
+    x = clip(x, xs[0], xs[-1])
+    y = clip(y, ys[0], ys[-1])
+    i = clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
+    j = clip(np.searchsorted(ys, y, side="right") - 1, 0, len(ys) - 2)
     u = (x - xs[i]) / (xs[i + 1] - xs[i])
     w = (y - ys[j]) / (ys[j + 1] - ys[j])
     return (1 - u) * (1 - w) * z[i, j] + u * (1 - w) * z[i + 1, j] + (1 - u) * w * z[i, j + 1] + u * w * z[i + 1, j + 1]
+
+
+def clip(x, lo, hi):
+    """``np.clip`` without its Python-level overhead: ``minimum(maximum(x, lo), hi)``, the same
+    values (NumPy documents np.clip as this), for the batch loop's thousands of calls per cycle."""
+    return np.minimum(np.maximum(x, lo), hi)

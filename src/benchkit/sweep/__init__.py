@@ -1,0 +1,1 @@
+"""``benchkit sweep``: many forecasts of driveline variants, on any execution backend."""

@@ -1,0 +1,88 @@
+"""The base of a sweep: the car, its CVT map (mean and bounds), and a digest of both.
+
+Built once, in the process that runs the sweep, from the spec's ``[base]``; then shipped by
+value to every task, so that a worker (on this machine or another host) needs no file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from benchkit import __version__
+from benchkit.io.errors import InputError
+from benchkit.sim.model import CvtLoss, Driveline
+from benchkit.sim.schedule import SpeedSchedule, read_schedule_csv
+from benchkit.sweep.spec import SweepSpec
+
+
+@dataclass(frozen=True)
+class SweepBase:
+    """What every variant starts from.
+
+    Attributes
+    ----------
+    driveline : the base car with the mean loss map
+    lower_loss, upper_loss : lookups of the lower- and upper-bound maps (Eq. 42)
+    schedule_generated : the base's schedule is benchkit's optimal variogram (regenerated for a
+        scaled engine), not a table the user gave
+    digest : sha256 of everything the base's results depend on (car files, map content, version)
+    map_info : campaign, version and content hash of the map artefact
+    schedules : schedule CSVs named by the ``schedule`` parameter, read here, by spec value
+    """
+
+    driveline: Driveline
+    lower_loss: CvtLoss
+    upper_loss: CvtLoss
+    schedule_generated: bool
+    digest: str
+    map_info: dict
+    schedules: dict[str, SpeedSchedule] = field(default_factory=dict)
+    schedule_digests: dict[str, str] = field(default_factory=dict)
+
+
+def _file_sha(path: Path) -> str:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
+
+
+def _vehicle_files(vehicle: Path) -> list[Path]:
+    from benchkit.io.vehicle import read_vehicle
+
+    spec, folder = read_vehicle(vehicle)
+    files = [vehicle, folder / spec.engine.fuel_map, folder / spec.engine.full_load]
+    if spec.cvt_schedule is not None:
+        files.append(folder / spec.cvt_schedule)
+    return files
+
+
+def build_base(spec: SweepSpec) -> SweepBase:
+    """The spec's base car with its map; :class:`InputError` for a missing car, map or schedule file."""
+    from benchkit.maps.artefact import load_lookups
+    from benchkit.sim.build import build_driveline
+
+    b = spec.base
+    art, look = load_lookups(spec.resolve(b.processed), b.campaign, b.map_version, b.method)
+    vehicle = spec.resolve(b.vehicle) if b.vehicle else None
+    schedule_csv = spec.resolve(b.schedule) if b.schedule else None
+    dl = build_driveline(b.preset, vehicle, look["mean"].torque_loss_nm, schedule_csv)
+    parts = {"benchkit": __version__, "preset": b.preset, "method": b.method,
+             "map_content_sha256": art.manifest["content_sha256"],
+             "vehicle_files": [_file_sha(p) for p in _vehicle_files(vehicle)] if vehicle else [],
+             "schedule": _file_sha(schedule_csv) if schedule_csv else None}
+    digest = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+    schedules, sched_sha = {}, {}
+    for name in spec.parameters.get("schedule", []) if isinstance(spec.parameters.get("schedule"), list) else []:
+        if name != "optimal":
+            path = spec.resolve(name)
+            schedules[name] = read_schedule_csv(path)
+            sched_sha[name] = _file_sha(path)
+    return SweepBase(driveline=dl, lower_loss=look["lower"].torque_loss_nm, upper_loss=look["upper"].torque_loss_nm,
+                     schedule_generated=dl.schedule.source == "variogram", digest=digest,
+                     map_info={"campaign": art.maps.campaign, "version": art.version,
+                               "content_sha256": art.manifest["content_sha256"], "method": b.method},
+                     schedules=schedules, schedule_digests=sched_sha)

@@ -1,0 +1,79 @@
+"""`benchkit sweep SPEC`: a driveline-matching sweep on any backend (a thin command)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
+from benchkit.cli_output import emit_json, err, fail
+from benchkit.io.errors import InputError
+
+
+def register(app: typer.Typer) -> None:
+    app.command("sweep")(sweep_cmd)
+
+
+def sweep_cmd(
+    spec_file: Path = typer.Argument(..., help="Sweep spec (.toml, .yaml): base car and map, parameters, cycles."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: sweeps/<spec name>)."),
+    store: Optional[Path] = typer.Option(None, "--store", help="Result store to reuse and fill (default: <out>/store)."),
+    backend: str = BACKEND,
+    workers: int = WORKERS,
+    scheduler: Optional[str] = SCHEDULER,
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Write the plots."),
+    progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bar (default: on a terminal)."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object with the manifest on stdout."),
+) -> None:
+    """Forecast every variant of SPEC over its cycles; finished variants are reused on a re-run."""
+    from benchkit.sweep.base import build_base
+    from benchkit.sweep.run import run_sweep
+    from benchkit.sweep.spec import read_spec
+    from benchkit.sweep.store import ResultStore
+    from benchkit.sweep.write import write_outputs
+
+    try:
+        spec = read_spec(spec_file)
+        base = build_base(spec)
+    except InputError as exc:
+        fail(exc)
+    out = out or Path("sweeps") / spec.name
+    store_dir = store or out / "store"
+    show = sys.stderr.isatty() if progress is None else progress
+    with open_backend(backend, workers, scheduler) as be:
+        try:
+            res = _run(spec, base, be, ResultStore(store_dir), show)
+        except KeyboardInterrupt:
+            fail(f"interrupted; finished variants are kept in {store_dir}: run the same command again to resume", 130)
+        except InputError as exc:
+            fail(exc)
+    manifest = write_outputs(spec, res, out, plots=plots)
+    err(f"sweep {spec.name}: {manifest['variants']} variants x {len(spec.run.cycles)} cycle(s) = {res.rows} rows "
+        f"on {be.name} ({be.workers} worker{'s' if be.workers != 1 else ''}): {res.computed} computed, "
+        f"{res.reused} reused, {res.failed} failed, {res.seconds:.1f} s")
+    for b in manifest["best"]:
+        params = ", ".join(f"{p}={b[p]}" for p in res.swept)
+        err(f"  best on {b['cycle']}: {b['l_per_100km']:.3f} L/100 km ({params})")
+    for f in manifest["failures"][:5]:
+        err(f"  variant {f['variant_id']} on {f['cycle']} failed: {f['error']}")
+    err(f"  wrote {out}/results.parquet, summary.csv, best.csv, sweep.json" + (", plots/" if plots else ""))
+    if as_json:
+        emit_json(manifest)
+
+
+def _run(spec, base, be, store, show: bool):
+    from benchkit.sweep.run import run_sweep
+
+    if not show:
+        return run_sweep(spec, be, store, base=base)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
+        tid = bar.add_task(f"sweep {spec.name}", total=None)
+        return run_sweep(spec, be, store, base=base,
+                         on_progress=lambda done, total: bar.update(tid, completed=done, total=total))

@@ -1,0 +1,74 @@
+"""What a sweep may vary: the registry of swept parameters.
+
+``batch`` parameters vary inside one vectorised simulation (``benchkit.sim.batch``); ``group``
+parameters change the driveline itself (another engine, another schedule table), so variants
+that differ in them run in separate batches. Each parameter checks its own values; a value
+that fails the check fails its variant (recorded with the reason), not the sweep.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+MAP_BOUNDS = {"lower": -1.0, "mean": 0.0, "upper": 1.0}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One sweepable parameter: its unit, whether it batches, and its value check."""
+
+    name: str
+    unit: str
+    kind: str  # "batch" or "group"
+    numeric: bool
+    check: Callable[[object], str | None]
+    doc: str
+
+
+def _positive(x) -> str | None:
+    return None if x > 0 else f"must be > 0, got {x:g}"
+
+
+def _non_negative(x) -> str | None:
+    return None if x >= 0 else f"must be >= 0, got {x:g}"
+
+
+def _blend(x) -> str | None:
+    return None if -1.0 <= x <= 1.0 else f"must be in [-1, 1], got {x:g}"
+
+
+def _bound(x) -> str | None:
+    return None if x in MAP_BOUNDS else f"must be one of {', '.join(MAP_BOUNDS)}, got {x!r}"
+
+
+def _schedule(x) -> str | None:
+    ok = x == "optimal" or str(x).lower().endswith(".csv")
+    return None if ok else f"must be 'optimal' or a schedule CSV path, got {x!r}"
+
+
+PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
+    Parameter("mass_kg", "kg", "batch", True, _positive, "test mass"),
+    Parameter("final_drive_ratio", "-", "batch", True, _positive, "intermediate x final drive ratio"),
+    Parameter("ratio_min", "-", "batch", True, _positive, "smallest CVT ratio (overdrive end, Eq. 16)"),
+    Parameter("ratio_max", "-", "batch", True, _positive, "largest CVT ratio (launch end, Eq. 16)"),
+    Parameter("map_bound", "-", "batch", False, _bound, "CVT loss map: lower, mean or upper bound (Eq. 42)"),
+    Parameter("loss_blend", "-", "batch", True, _blend, "between the bound maps: -1 lower, 0 mean, +1 upper"),
+    Parameter("schedule_speed_scale", "-", "batch", True, _positive, "factor on the schedule's target input speed"),
+    Parameter("road_load_scale", "-", "batch", True, _non_negative, "factor on the road-load coefficients"),
+    Parameter("engine_scale", "-", "group", True, _positive,
+              "engine scaled in torque (and fuel) by this factor, speeds kept; the optimal schedule is regenerated"),
+    Parameter("schedule", "-", "group", False, _schedule, "'optimal' (benchkit's variogram) or a schedule CSV"),
+)}
+
+
+def check_variant(params: dict) -> str:
+    """Why ``params`` cannot be simulated ('' if it can): per-value checks and the ratio range."""
+    for name, value in params.items():
+        problem = PARAMETERS[name].check(value)
+        if problem:
+            return f"{name} {problem}"
+    lo, hi = params.get("ratio_min"), params.get("ratio_max")
+    if lo is not None and hi is not None and lo >= hi:
+        return f"ratio_min {lo:g} must be below ratio_max {hi:g}"
+    return ""

@@ -1,0 +1,154 @@
+"""Run a sweep: design -> content keys -> reuse what the store has -> tasks on a backend -> table.
+
+The result table (``results.parquet``) has one row per variant and cycle, columns
+:data:`TABLE_COLUMNS`: the variant's id and key, every parameter with its effective value
+(the swept value, or the base car's), the simulator's results (L/100 km, trace deviation,
+energy-audit totals [J]) and ``error`` ('' when it ran). Rows are in design order whatever
+the backend, the chunking or the order tasks finished in.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from benchkit.backends.base import Backend
+from benchkit.sim.cycles import get_cycle
+from benchkit.sweep.base import SweepBase, build_base
+from benchkit.sweep.design import design_variants
+from benchkit.sweep.parameters import MAP_BOUNDS, PARAMETERS, check_variant
+from benchkit.sweep.spec import SweepSpec
+from benchkit.sweep.store import ResultStore, cycle_digest, variant_key
+from benchkit.sweep.task import RESULT_COLUMNS, ChunkTask, run_chunk
+
+ID_COLUMNS = ("variant_id", "cycle", "mode", "variant_key")
+TABLE_COLUMNS = (*ID_COLUMNS, *PARAMETERS, *RESULT_COLUMNS, "error")
+#: the largest batch one task simulates (memory: steps x variants floats; speed levels off)
+MAX_CHUNK = 256
+GROUP_PARAMETERS = tuple(n for n, p in PARAMETERS.items() if p.kind == "group")
+
+
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` gives: the table and what was done to make it."""
+
+    table: pd.DataFrame
+    swept: list[str]
+    computed: int
+    reused: int
+    failed: int
+    tasks: int
+    seconds: float
+    backend: dict
+    map_info: dict
+    files: list[Path] = field(default_factory=list)
+
+    @property
+    def rows(self) -> int:
+        return len(self.table)
+
+
+def _effective(params: dict, base: SweepBase) -> dict:
+    """Every parameter's value for this variant: the swept one or the base car's."""
+    dl = base.driveline
+    eff = {n: params.get(n, getattr(dl, n)) for n in ("mass_kg", "final_drive_ratio", "ratio_min", "ratio_max")}
+    if "map_bound" in params:
+        eff["loss_blend"] = MAP_BOUNDS[params["map_bound"]] if params["map_bound"] in MAP_BOUNDS else math.nan
+        eff["map_bound"] = params["map_bound"]
+    else:
+        eff["loss_blend"] = params.get("loss_blend", 0.0)
+        eff["map_bound"] = next((k for k, v in MAP_BOUNDS.items() if v == eff["loss_blend"]), "")
+    eff["schedule_speed_scale"] = params.get("schedule_speed_scale", 1.0)
+    eff["road_load_scale"] = params.get("road_load_scale", 1.0)
+    eff["engine_scale"] = params.get("engine_scale", 1.0)
+    eff["schedule"] = params.get("schedule", "optimal" if base.schedule_generated else "base")
+    return {n: eff[n] for n in PARAMETERS}
+
+
+def plan(spec: SweepSpec, base: SweepBase) -> pd.DataFrame:
+    """Every (variant, cycle) row with its effective parameters, key and pre-flight check."""
+    variants = design_variants(spec)
+    rows = []
+    for cyc_name in spec.run.cycles:
+        cyc = get_cycle(spec.resolve(cyc_name) if cyc_name.lower().endswith(".csv") else cyc_name)
+        csha = cycle_digest(cyc)
+        for vid, params in enumerate(variants):
+            eff = _effective(params, base)
+            keyed = dict(eff)
+            if eff["schedule"] in base.schedule_digests:  # a CSV: its content, not its path
+                keyed["schedule"] = "sha256:" + base.schedule_digests[eff["schedule"]]
+            rows.append({"variant_id": vid, "cycle": cyc.name, "mode": spec.run.mode,
+                         "variant_key": variant_key(base.digest, csha, spec.run.mode, spec.run.dt_s, keyed),
+                         **eff, "_cycle": cyc, "_params": params, "_problem": check_variant(params)})
+    return pd.DataFrame(rows)
+
+
+def _chunk_size(spec: SweepSpec, n: int, workers: int) -> int:
+    if spec.run.chunk_size:
+        return spec.run.chunk_size
+    return max(1, min(MAX_CHUNK, math.ceil(n / (2 * workers))))
+
+
+def make_tasks(spec: SweepSpec, base: SweepBase, todo: pd.DataFrame, workers: int) -> list[ChunkTask]:
+    """Group the rows to compute by (cycle, engine scale, schedule), cut each group into chunks."""
+    tasks = []
+    for (cycle, scale, sched), grp in todo.groupby(["cycle", "engine_scale", "schedule"], sort=False):
+        size = _chunk_size(spec, len(grp), workers)
+        sched_arg = sched if "schedule" in grp["_params"].iloc[0] else None
+        batch = [(key, {k: v for k, v in params.items() if k not in GROUP_PARAMETERS})
+                 for key, params in zip(grp["variant_key"], grp["_params"])]
+        for i in range(0, len(batch), size):
+            tasks.append(ChunkTask(base=base, engine_scale=float(scale), schedule=sched_arg, cycle=grp["_cycle"].iloc[0],
+                                   mode=spec.run.mode, dt_s=spec.run.dt_s, variants=tuple(batch[i:i + size])))
+    return tasks
+
+
+def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
+              on_progress: Callable[[int, int], None] | None = None, base: SweepBase | None = None) -> SweepResult:
+    """Run ``spec`` on ``backend``, reusing and filling ``store``; see the module docstring.
+
+    ``on_progress(done, total)`` is called with variant-cycle rows as tasks finish.
+    """
+    t0 = time.perf_counter()
+    base = base or build_base(spec)
+    plan_df = plan(spec, base)
+    stored = store.load()
+    results: dict[str, dict] = {}
+    bad = plan_df["_problem"] != ""
+    for key, problem in zip(plan_df.loc[bad, "variant_key"], plan_df.loc[bad, "_problem"]):
+        results[key] = {"variant_key": key, **dict.fromkeys(RESULT_COLUMNS, np.nan), "error": problem}
+    reused = 0
+    for k in plan_df.loc[~bad, "variant_key"]:
+        if k in stored:
+            results[k] = stored[k]
+            reused += 1
+    todo = plan_df[~bad & ~plan_df["variant_key"].isin(list(results))].drop_duplicates("variant_key")
+    tasks = make_tasks(spec, base, todo, backend.workers)
+    total, done = len(plan_df), len(plan_df) - len(todo)
+    if on_progress:
+        on_progress(done, total)
+    for out in backend.imap_unordered(run_chunk, tasks):
+        task = tasks[out.index]
+        rows = out.result if not out.error else [
+            {"variant_key": k, **dict.fromkeys(RESULT_COLUMNS, np.nan), "error": f"task failed: {out.error}"}
+            for k, _ in task.variants]
+        store.put(rows)  # before anything else: a run stopped after this keeps the task's work
+        for r in rows:
+            results[r["variant_key"]] = r
+        done += len(rows)
+        if on_progress:
+            on_progress(done, total)
+    res = pd.DataFrame([results[k] for k in plan_df["variant_key"]]).drop(columns="variant_key")
+    table = pd.concat([plan_df[list(ID_COLUMNS) + list(PARAMETERS)].reset_index(drop=True), res], axis=1)
+    table["within_tolerance"] = table["within_tolerance"].astype("boolean")
+    table = table[list(TABLE_COLUMNS)]
+    computed = len(todo)
+    return SweepResult(table=table, swept=list(spec.parameters), computed=computed, reused=reused,
+                       failed=int((table["error"] != "").sum()), tasks=len(tasks),
+                       seconds=time.perf_counter() - t0, backend=backend.describe(), map_info=base.map_info)
