@@ -62,13 +62,14 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
 )}
 
 
-def check_variant(params: dict) -> str:
-    """Why ``params`` cannot be simulated ('' if it can): per-value checks and the ratio range."""
+def check_variant(params: dict, ratio_min: float, ratio_max: float) -> str:
+    """Why the variant ``params`` cannot be simulated ('' if it can): the checks of its swept
+    values, and its ratio range (``ratio_min`` < ``ratio_max``, swept or the base car's)."""
     for name, value in params.items():
         problem = PARAMETERS[name].check(value)
         if problem:
             return f"{name} {problem}"
-    lo, hi = params.get("ratio_min"), params.get("ratio_max")
-    if lo is not None and hi is not None and lo >= hi:
+    lo, hi = ratio_min, ratio_max
+    if lo >= hi:
         return f"ratio_min {lo:g} must be below ratio_max {hi:g}"
     return ""

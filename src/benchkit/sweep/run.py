@@ -85,7 +85,7 @@ def plan(spec: SweepSpec, base: SweepBase) -> pd.DataFrame:
                 keyed["schedule"] = "sha256:" + base.schedule_digests[eff["schedule"]]
             rows.append({"variant_id": vid, "cycle": cyc.name, "mode": spec.run.mode,
                          "variant_key": variant_key(base.digest, csha, spec.run.mode, spec.run.dt_s, keyed),
-                         **eff, "_cycle": cyc, "_params": params, "_problem": check_variant(params)})
+                         **eff, "_cycle": cyc, "_params": params, "_problem": check_variant(params, eff["ratio_min"], eff["ratio_max"])})
     return pd.DataFrame(rows)
 
 
