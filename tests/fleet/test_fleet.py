@@ -118,3 +118,19 @@ def test_fleet_command_on_real_cars(processed, tmp_path):
     # every forecast is a real car's fuel economy, not a wild number (generic engine: within 40 %)
     assert all(abs(c["baseline_hwfet_err_pct"]) < 40 for c in out["cars"])
     assert (tmp_path / "out" / "six" / "forecast_vs_measured.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_fleet_gives_the_same_cars_on_every_backend(processed):
+    """The fleet runs on the sweep's backends; where a car runs changes nothing."""
+    from benchkit.backends import get_backend
+    from benchkit.fleet.run import run_fleet
+    from benchkit.maps.artefact import find_artefact
+    from benchkit.maps.lookup import MapLookup
+
+    rows = read_fleet(EPA).rows.iloc[[0, 6, 18]].to_dict("records")
+    look = MapLookup(find_artefact(processed, "paper-sample").maps, "piecewise")
+    with get_backend("inprocess") as be:
+        ref = run_fleet(rows, look, be)
+    with get_backend("processes", workers=2) as be:
+        assert run_fleet(rows, look, be) == ref
+    assert [r["row"] for r in ref] == [r["row"] for r in rows] and all(r["error"] == "" for r in ref)

@@ -119,3 +119,16 @@ def test_drum_folders_are_diagnosed_once(raw, tmp_path):
     again = json.loads(_run(raw, p, "--drums", str(tmp_path / "drums")).stdout)
     assert again["diagnosed"] == [] and again["diagnoses_skipped"] == ["car"]
     assert f"cause <code>{d['cause']}</code>" in (p / "report" / "index.html").read_text()
+
+
+def test_forecasts_are_the_same_on_every_backend(raw, tmp_path):
+    """The nightly forecasts run on the sweep's backends; where they run changes nothing."""
+    got = {}
+    for backend in ("inprocess", "processes"):
+        processed = tmp_path / backend
+        r = _run(raw, processed, "--conditions", "eudc:driver,const60:cruise", "--backend", backend, "--workers", "2")
+        assert r.exit_code == 0, r.output
+        runs = json.loads(r.stdout)["forecasts_run"]
+        assert len(runs) == 2
+        got[backend] = runs
+    assert got["inprocess"] == got["processes"]

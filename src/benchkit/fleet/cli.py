@@ -7,6 +7,7 @@ from typing import Optional
 
 import typer
 
+from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
 from benchkit.cli_output import emit_json, err, fail
 from benchkit.io.errors import InputError
 
@@ -20,7 +21,9 @@ def fleet_cmd(
     processed: Path = typer.Option(Path("processed"), "--processed", help="Processed root with the map artefacts."),
     campaign: Optional[str] = typer.Option(None, "--campaign", help="Campaign whose CVT map is the generic map (default: paper-sample)."),
     version: str = typer.Option("latest", "--map-version", help="Map artefact version."),
-    workers: int = typer.Option(0, "--workers", help="Processes (0: one per core)."),
+    backend: str = BACKEND,
+    workers: int = WORKERS,
+    scheduler: Optional[str] = SCHEDULER,
     folds: int = typer.Option(5, "--folds", min=2, help="Cross-validation folds over cars."),
     out: Path = typer.Option(Path("processed/fleet"), "--out", help="Where results, the analysis and plots go."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object: a record per car and the summary."),
@@ -32,10 +35,10 @@ def fleet_cmd(
 
     from benchkit.fleet.analysis import ATTRIBUTES, analyse
     from benchkit.fleet.plots import plot_fleet
-    from benchkit.fleet.run import run_fleet
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
     from benchkit.io.fleet import read_fleet
     from benchkit.maps.artefact import find_artefact, list_versions, maps_dir
+    from benchkit.maps.lookup import MapLookup
 
     try:
         ft = read_fleet(table)
@@ -48,8 +51,8 @@ def fleet_cmd(
         err(f"left out: {r['reason']}")
     if ft.rows.empty:
         fail(InputError(table, "no usable rows"))
-    res = pd.DataFrame(run_fleet(ft.rows.to_dict("records"), str(processed), campaign=art.maps.campaign,
-                                 map_version=art.version, workers=workers, progress=sys.stderr.isatty()))
+    with open_backend(backend, workers, scheduler) as be:
+        res = pd.DataFrame(_run(ft.rows.to_dict("records"), MapLookup(art.maps, "piecewise"), be, sys.stderr.isatty()))
     failed = res[res["error"] != ""]
     for _, r in failed.iterrows():
         err(f"car {r['test_vehicle_id']} ({r['make']} {r['model']}) failed: {r['error']}")
@@ -85,3 +88,16 @@ def fleet_cmd(
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")
     if as_json:
         emit_json({**summary, "cars": a.table.to_dict("records"), "cars_scored": s["cars"]})
+
+
+def _run(rows, lookup, be, show: bool):
+    from benchkit.fleet.run import run_fleet
+
+    if not show:
+        return run_fleet(rows, lookup, be)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        tid = bar.add_task("forecasting cars", total=len(rows))
+        return run_fleet(rows, lookup, be, on_progress=lambda done, total: bar.update(tid, completed=done))

@@ -13,13 +13,12 @@ driven, so it is applied to these stored figures without simulating again:
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from benchkit.backends.base import Backend
 from benchkit.fleet.vehicles import GenericDefaults, car_driveline
 from benchkit.sim.cycles import get_cycle
 from benchkit.sim.loop import simulate
@@ -30,26 +29,12 @@ L100KM_MPG = 235.214583  # L/100 km = this / mpg
 
 @dataclass(frozen=True)
 class FleetJob:
+    """One car: its table row and the generic CVT map, by value (a worker needs no file)."""
+
     row: dict
-    processed: str
-    campaign: str | None
-    map_version: str
-    method: str
+    lookup: object  # benchkit.maps.lookup.MapLookup of the generic map
+    map_max_torque_nm: float
     defaults: GenericDefaults
-
-
-_LOOKUP_CACHE: dict = {}
-
-
-def _lookup(processed: str, campaign: str | None, version: str, method: str):
-    key = (processed, campaign, version, method)
-    if key not in _LOOKUP_CACHE:
-        from benchkit.maps.artefact import find_artefact
-        from benchkit.maps.lookup import MapLookup
-
-        art = find_artefact(processed, campaign, version)
-        _LOOKUP_CACHE[key] = (MapLookup(art.maps, method), float(np.max(art.maps.torques_nm)))
-    return _LOOKUP_CACHE[key]
 
 
 def _bag_sums(series, t0: float, t1: float) -> tuple[float, float]:
@@ -65,8 +50,7 @@ def forecast_car(job: FleetJob) -> dict:
     out = {"row": int(row.get("row", 0)), "test_vehicle_id": str(row["test_vehicle_id"]),
            "make": str(row["make"]), "model": str(row["model"]), "error": ""}
     try:
-        look, t_max = _lookup(job.processed, job.campaign, job.map_version, job.method)
-        dl = car_driveline(row, look.torque_loss_nm, t_max, job.defaults)
+        dl = car_driveline(row, job.lookup.torque_loss_nm, job.map_max_torque_nm, job.defaults)
         ftp = get_cycle("ftp75")
         r = simulate(dl, ftp, "driver")
         s = r.series
@@ -89,29 +73,26 @@ def forecast_car(job: FleetJob) -> dict:
     return out
 
 
-def run_fleet(rows: list[dict], processed: str, *, campaign: str | None = None, map_version: str = "latest",
-              method: str = "piecewise", defaults: GenericDefaults = GenericDefaults(), workers: int = 0,
-              progress: bool = False) -> list[dict]:
-    """Forecast every row, on ``workers`` processes (0: one per core)."""
-    jobs = [FleetJob(r, processed, campaign, map_version, method, defaults) for r in rows]
-    w = workers or os.cpu_count() or 1
-    if w <= 1 or len(jobs) < 2:
-        it = map(forecast_car, jobs)
-        ex = None
-    else:
-        ex = ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("fork"))
-        it = ex.map(forecast_car, jobs)
-    try:
-        if progress:
-            from rich.console import Console
-            from rich.progress import track
+def run_fleet(rows: list[dict], lookup, backend: Backend, *, defaults: GenericDefaults = GenericDefaults(),
+              on_progress: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Forecast every row on ``backend``; results in the order of ``rows``.
 
-            it = track(it, total=len(jobs), description="forecasting cars", console=Console(stderr=True),
-                       transient=True)
-        return list(it)
-    finally:
-        if ex is not None:
-            ex.shutdown()
+    ``lookup`` is the generic map's :class:`~benchkit.maps.lookup.MapLookup`. A car whose task
+    fails outright (a worker lost) is recorded with the error, like a car that fails to simulate.
+    """
+    t_max = float(np.max(lookup.maps.torques_nm))
+    jobs = [FleetJob(r, lookup, t_max, defaults) for r in rows]
+    out: list[dict | None] = [None] * len(jobs)
+    for k, res in enumerate(backend.imap_unordered(forecast_car, jobs), start=1):
+        if res.error:
+            r = jobs[res.index].row
+            out[res.index] = {"row": int(r.get("row", 0)), "test_vehicle_id": str(r["test_vehicle_id"]),
+                              "make": str(r["make"]), "model": str(r["model"]), "error": res.error}
+        else:
+            out[res.index] = res.result
+        if on_progress:
+            on_progress(k, len(jobs))
+    return out
 
 
 def mpg(fuel_l: float, km: float) -> float:

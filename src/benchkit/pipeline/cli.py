@@ -8,6 +8,7 @@ from typing import Optional
 
 import typer
 
+from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
 from benchkit.cli_output import emit_json, err
 
 #: exit statuses
@@ -25,6 +26,9 @@ def pipeline_cmd(
     wait: bool = typer.Option(False, "--wait", help="Wait for another run's lock instead of exiting."),
     conditions: str = typer.Option("nedc:driver,hwfet:driver,const90:cruise", "--conditions",
                                    help="Forecast conditions, condition:mode separated by commas."),
+    backend: str = BACKEND,
+    workers: int = WORKERS,
+    scheduler: Optional[str] = SCHEDULER,
     as_json: bool = typer.Option(False, "--json", help="Print the run summary as one JSON object."),
 ) -> None:
     """Reduce, map and forecast everything that changed (exit 0 ok, 1 something failed, 3 locked)."""
@@ -34,7 +38,8 @@ def pipeline_cmd(
     conds = tuple(tuple(c.split(":", 1)) if ":" in c else (c, "driver") for c in conditions.split(",") if c)
     try:
         with pipeline_lock(processed, wait=wait):
-            s = run_pipeline(raw, processed, conditions=conds, drums=drums)
+            with open_backend(backend, workers, scheduler) as be:
+                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be)
     except LockedError as exc:
         err(f"error: {exc}")
         raise typer.Exit(LOCKED)

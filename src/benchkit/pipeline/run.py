@@ -20,6 +20,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from benchkit import __version__
+from benchkit.backends.base import Backend
 from benchkit.io.atomic import atomic_write_json
 from benchkit.io.errors import InputError
 from benchkit.maps.inputs import raw_tree_sha256
@@ -81,8 +82,11 @@ def _outputs_intact(out_dir: Path) -> bool:
 
 def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_CONDITIONS,
                  settings: ReduceSettings = ReduceSettings(), preset: str = "paper-car",
-                 drums: str | Path | None = None) -> PipelineSummary:
-    """One incremental run over every campaign under ``raw`` (see module docstring)."""
+                 drums: str | Path | None = None, backend: Backend | None = None) -> PipelineSummary:
+    """One incremental run over every campaign under ``raw`` (see module docstring).
+
+    The forecasts run on ``backend`` (``benchkit.backends``; default: in this process).
+    """
     t0 = time.perf_counter()
     raw, processed = Path(raw), Path(processed)
     summ = PipelineSummary(started_utc=datetime.now(timezone.utc).isoformat(timespec="seconds"))
@@ -109,7 +113,7 @@ def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_C
         state[str(folder)] = {"inputs": digest, "campaign": res.campaign}
         atomic_write_json(processed / STATE_FILE, state)  # after the reduction's own outputs
     _maps(processed, raw, campaigns, summ)
-    _forecasts(processed, campaigns, conditions, preset, summ)
+    _forecasts(processed, campaigns, conditions, preset, summ, backend)
     if drums is not None:
         _diagnoses(processed, Path(drums), campaigns, summ)
     summ.seconds = time.perf_counter() - t0
@@ -179,13 +183,33 @@ def _diagnoses(processed: Path, drums: Path, campaigns: list[str], summ: Pipelin
                                dg.baseline_max_abs_error_pct, "extended_max_abs_error_pct": dg.extended_max_abs_error_pct})
 
 
-def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, summ: PipelineSummary) -> None:
+@dataclass(frozen=True)
+class ForecastTask:
+    """One pipeline forecast, by value: the car, both bound lookups, the condition."""
+
+    car: object  # benchkit.sim.model.Driveline with the mean map
+    lower_loss: object
+    upper_loss: object
+    condition: str
+    mode: str
+
+
+def run_forecast_task(task: ForecastTask):
+    """The function a backend runs for the pipeline (module level: picklable)."""
+    from benchkit.sim.forecast import forecast
+
+    return forecast(task.car, task.condition, task.mode, task.lower_loss, task.upper_loss)
+
+
+def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, summ: PipelineSummary,
+               backend: Backend | None) -> None:
+    from benchkit.backends.local import InProcessBackend
     from benchkit.io.atomic import atomic_write_parquet
     from benchkit.maps.artefact import find_artefact
     from benchkit.maps.lookup import MapLookup
-    from benchkit.sim.forecast import forecast
     from benchkit.sim.presets import paper_car
 
+    pending = []  # (task, campaign, condition, mode, folder, artefact)
     for c in campaigns:
         try:
             art = find_artefact(processed, c)
@@ -206,13 +230,20 @@ def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, s
                 except ValueError:
                     pass
             car = car or paper_car(look["mean"])
-            try:
-                f = forecast(car, cond, mode, look["lower"], look["upper"])
-            except (ValueError, InputError) as exc:
-                summ.errors.append(f"forecast {c} {cond} {mode}: {exc}")
-                continue
-            atomic_write_parquet(folder / "series.parquet", f.result.series)
-            atomic_write_json(done, {**f.summary(), "campaign": c, "map_version": art.version,
-                                     "map_content_sha256": h, "preset": preset})
-            summ.forecasts_run.append({"campaign": c, "condition": cond, "mode": mode,
-                                       "l_per_100km": f.result.l_per_100km})
+            pending.append((ForecastTask(car, look["lower"], look["upper"], cond, mode), c, cond, mode, folder, art))
+    if not pending:
+        return
+    be = backend or InProcessBackend()
+    for out in be.imap_unordered(run_forecast_task, [p[0] for p in pending]):
+        _, c, cond, mode, folder, art = pending[out.index]
+        if out.error:
+            summ.errors.append(f"forecast {c} {cond} {mode}: {out.error}")
+            continue
+        f = out.result
+        atomic_write_parquet(folder / "series.parquet", f.result.series)
+        atomic_write_json(folder / "forecast.json", {**f.summary(), "campaign": c, "map_version": art.version,
+                                                     "map_content_sha256": art.manifest["content_sha256"],
+                                                     "preset": preset})
+        summ.forecasts_run.append({"campaign": c, "condition": cond, "mode": mode,
+                                   "l_per_100km": f.result.l_per_100km})
+    summ.forecasts_run.sort(key=lambda d: (d["campaign"], d["condition"], d["mode"]))
