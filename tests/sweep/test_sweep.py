@@ -222,3 +222,12 @@ def test_the_command_writes_its_outputs_and_reuses_them(processed, tmp_path):
     m2 = json.loads(r.stdout)
     assert m2["computed"] == 0 and m2["reused"] == 4
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), first, check_exact=True)
+
+
+def test_the_bundled_example_spec_is_valid():
+    from pathlib import Path
+
+    spec = read_spec(Path(__file__).parents[2] / "examples" / "sweep-final-drive.toml")
+    variants = design_variants(spec)
+    assert len(variants) == 45  # as its comment says: 5 x 3 x 3
+    assert spec.resolve(spec.base.processed).name == "processed"
