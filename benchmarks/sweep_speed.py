@@ -79,7 +79,10 @@ def main() -> None:
     same = {cfg: bool(tables[cfg].equals(tables[ref_cfg])) for cfg in args.configs}
     df = pd.DataFrame(rows)
     print()
-    print(df.to_markdown(index=False) if hasattr(df, "to_markdown") else df.to_string(index=False))
+    cols = list(df.columns)
+    print("| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
+    for r in df.itertuples(index=False):
+        print("| " + " | ".join(str(x) for x in r) + " |")
     speedups = {}
     for name in ("processes", "dask"):
         one, two = df[df["config"] == f"{name}:1"], df[df["config"] == f"{name}:2"]
