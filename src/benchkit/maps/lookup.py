@@ -30,6 +30,7 @@ together, returning an ``ndarray`` of the broadcast shape).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from bisect import bisect_left, bisect_right
 from typing import Callable
 
@@ -53,7 +54,13 @@ ArrayWeights = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 class SpeedRule:
     """How a method weights the speed bands: band indices ``(s0, s1)`` and weight ``w`` of
-    ``s1``, so that value = (1 - w) band[s0] + w band[s1]."""
+    ``s1``, so that value = (1 - w) band[s0] + w band[s1].
+
+    ``kernel_code`` names the rule to benchkit's compiled simulator (``benchkit.sim.kernel``);
+    a rule without one (None) is looked up through Python and the simulator uses its Python loop.
+    """
+
+    kernel_code: int | None = None
 
     def __init__(self, speeds_rpm: np.ndarray):
         self.speeds = np.asarray(speeds_rpm, dtype=float)
@@ -96,6 +103,8 @@ def get_lookup(name: str) -> type[SpeedRule]:
 class Piecewise(SpeedRule):
     """Eq. 45: the map of the band whose interval holds n_p; ``n_p <= edge`` -> lower band."""
 
+    kernel_code = 0
+
     def scalar(self, speed_rpm: float) -> ScalarWeights:
         s = bisect_left(self.edge_list, speed_rpm)  # Eq. 45: n_p <= 1250 -> band 0, ...
         return s, s, 0.0
@@ -108,6 +117,8 @@ class Piecewise(SpeedRule):
 @register_lookup("interpolated")
 class Interpolated(SpeedRule):
     """Linear in n_p between neighbouring band speeds; the end band outside them."""
+
+    kernel_code = 1
 
     def scalar(self, speed_rpm: float) -> ScalarWeights:
         sp = self.speed_list
@@ -128,6 +139,30 @@ class Interpolated(SpeedRule):
 
 
 BOUNDS = {"mean": "loss_nm", "lower": "loss_lower_nm", "upper": "loss_upper_nm"}
+
+
+@dataclass(frozen=True)
+class LossTables:
+    """A lookup's numbers, for a compiled simulator: the same rules as :class:`MapLookup`.
+
+    Attributes
+    ----------
+    speed_rule : the method's ``kernel_code`` (0 piecewise, 1 interpolated)
+    speeds_rpm, edges_rpm : band speeds and Eq. 45 band edges [r/min]
+    ratios, torques_nm : the grid axes [-], [N·m] (a single ratio or torque already widened)
+    loss_nm : (bands, ratios, torques) torque loss [N·m]
+    slope_hi : (bands, ratios) rule-3 slope above the top torque [N·m / N·m]
+    k_lo : (bands, ratios) rule-4 factor below the lowest torque [N·m / N·m]
+    """
+
+    speed_rule: int
+    speeds_rpm: np.ndarray
+    edges_rpm: np.ndarray
+    ratios: np.ndarray
+    torques_nm: np.ndarray
+    loss_nm: np.ndarray
+    slope_hi: np.ndarray
+    k_lo: np.ndarray
 
 
 class MapLookup:
@@ -163,6 +198,15 @@ class MapLookup:
         self._shi, self._klo = self.slope_hi.tolist(), self.k_lo.tolist()
         self._flat = (np.ascontiguousarray(loss).ravel(), np.ascontiguousarray(self.slope_hi).ravel(),
                       np.ascontiguousarray(self.k_lo).ravel())
+
+    def loss_tables(self) -> LossTables | None:
+        """The lookup as :class:`LossTables`; None for a method without a ``kernel_code``."""
+        if self.rule.kernel_code is None:
+            return None
+        f = np.ascontiguousarray
+        return LossTables(self.rule.kernel_code, f(self.rule.speeds, dtype=float), f(self.rule.edges, dtype=float),
+                          f(self.ratios, dtype=float), f(self.tq, dtype=float), f(self.loss, dtype=float),
+                          f(self.slope_hi, dtype=float), f(self.k_lo, dtype=float))
 
     # --- scalar fast path ---------------------------------------------------------------
     def _loss_scalar(self, ratio: float, speed_rpm: float, torque_nm: float) -> float:

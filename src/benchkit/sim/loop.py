@@ -68,25 +68,101 @@ class SimResult:
                 "trace": self.trace, "energy_audit_j": self.audit, "audit_residual": self.audit_residual}
 
 
+def tolerance_band(v_ref_kmh: np.ndarray, dt: float, tol_kmh: float = 2.0, tol_s: float = 1.0):
+    """NEDC-style band (lo, hi) [km/h]: within ``tol_kmh`` of the trace at some time within ``tol_s``."""
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    k = max(1, int(round(tol_s / dt)))
+    v = np.asarray(v_ref_kmh, dtype=float)  # edge-padded running min / max over 2k + 1 samples
+    return (minimum_filter1d(v, 2 * k + 1, mode="nearest") - tol_kmh,
+            maximum_filter1d(v, 2 * k + 1, mode="nearest") + tol_kmh)
+
+
 def trace_deviation(t: np.ndarray, v: np.ndarray, v_ref: np.ndarray, tol_kmh: float = 2.0, tol_s: float = 1.0) -> dict:
     """NEDC-style tolerance: speed within ``tol_kmh`` of the trace at some time within ``tol_s``."""
+    lo, hi = tolerance_band(v_ref, float(t[1] - t[0]), tol_kmh, tol_s)
     dt = float(t[1] - t[0])
-    k = max(1, int(round(tol_s / dt)))
-    pad_lo = np.pad(v_ref, k, mode="edge")
-    lo = np.min(np.lib.stride_tricks.sliding_window_view(pad_lo, 2 * k + 1), axis=1) - tol_kmh
-    hi = np.max(np.lib.stride_tricks.sliding_window_view(pad_lo, 2 * k + 1), axis=1) + tol_kmh
     outside = (v < lo) | (v > hi)
     return {"max_abs_deviation_kmh": float(np.max(np.abs(v - v_ref))),
             "rms_deviation_kmh": float(np.sqrt(np.mean((v - v_ref) ** 2))),
             "seconds_outside_tolerance": float(outside.sum() * dt), "within_tolerance": bool(not outside.any())}
 
 
-def simulate(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float = 0.1) -> SimResult:
+#: how :func:`simulate` may run: the compiled kernel where it applies (``auto``), or always Python
+IMPLEMENTATIONS = ("auto", "python")
+
+
+def simulate(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float = 0.1, *,
+             implementation: str = "auto") -> SimResult:
     """Run ``cycle`` with ``model``; see the module docstring for the model.
 
     ``dt_s`` must not exceed :data:`MAX_DT_S`: the idle-speed controller (0.3 s) and the
     converter's engine-speed dynamics are integrated per step and go unstable at coarser steps.
+    With ``implementation="auto"`` the compiled kernel (``benchkit.sim.kernel``, the same
+    equations, tested to agree to 1e-9) runs wherever it applies (``compiled.can_compile``),
+    else :func:`simulate_python`; ``"python"`` always runs the Python loop.
     """
+    if implementation not in IMPLEMENTATIONS:
+        raise ValueError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}")
+    if not 0.0 < dt_s <= MAX_DT_S:
+        raise ValueError(f"time step dt_s = {dt_s:g} s: benchkit's forward model needs 0 < dt_s <= {MAX_DT_S:g} s")
+    from benchkit.sim import compiled
+
+    if implementation == "auto" and compiled.can_compile(model):
+        get_driver(mode)  # an unknown mode: the driver's error
+        out, rec, _ = compiled.run_compiled(model, cycle, mode, dt_s, compiled.base_parameters(model),
+                                            compiled.stacked_tables(model.cvt_loss), record=True)
+        series = pd.DataFrame(rec, columns=list(SERIES))
+        return _result(model, cycle, mode, series, audit_from_kernel(out[0]), trace_from_kernel(out[0], dt_s, len(rec)))
+    return simulate_python(model, cycle, mode, dt_s)
+
+
+def audit_from_kernel(o: np.ndarray) -> dict:
+    """The energy audit [J] from one row of the kernel's output."""
+    from benchkit.sim.kernel import OUT
+
+    a = dict(zip(OUT, (float(x) for x in o)))
+    audit = {"fuel_energy_j": a["fuel_g"] * GASOLINE_LHV_J_PER_G}
+    audit.update({k: a[k] for k in AUDIT[1:]})
+    audit["engine_work_positive_j"] = a["engine_work_positive_j"]
+    return audit
+
+
+def trace_from_kernel(o: np.ndarray, dt_s: float, n_steps: int) -> dict:
+    """The trace deviation (as :func:`trace_deviation`) from one row of the kernel's output."""
+    from benchkit.sim.kernel import OUT
+
+    a = dict(zip(OUT, (float(x) for x in o)))
+    return {"max_abs_deviation_kmh": a["max_abs_deviation_kmh"],
+            "rms_deviation_kmh": math.sqrt(a["sum_sq_deviation_kmh2"] / n_steps),
+            "seconds_outside_tolerance": a["steps_outside_tolerance"] * dt_s,
+            "within_tolerance": a["steps_outside_tolerance"] == 0}
+
+
+def _result(m: Driveline, cycle: Cycle, mode: str, series: pd.DataFrame, audit: dict,
+            trace: dict | None = None) -> SimResult:
+    t = series["time_s"].to_numpy()
+    v = series["vehicle_speed_kmh"].to_numpy()
+    cum = series["fuel_cumulative_l"].to_numpy()
+    fuel_l = float(cum[-1])
+    dist_km = float(np.trapezoid(v, t) / 3600.0)
+    phases = {}
+    for name, (t0, t1) in cycle.phases.items():
+        sel = (t >= t0) & (t <= t1)
+        d = float(np.trapezoid(v[sel], t[sel]) / 3600.0)
+        c = cum[sel]
+        f = float(c[-1] - c[0]) if len(c) else 0.0
+        phases[name] = 100.0 * f / d if d > 0 else math.nan
+    if trace is None:
+        trace = trace_deviation(t, v, series["target_speed_kmh"].to_numpy())
+    return SimResult(condition=cycle.name, mode=mode, fuel_l=fuel_l, distance_km=dist_km,
+                     l_per_100km=100.0 * fuel_l / dist_km if dist_km > 0 else math.nan, phases=phases,
+                     trace=trace, audit=audit, series=series)
+
+
+def simulate_python(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float = 0.1) -> SimResult:
+    """The forward loop in plain Python: the reference implementation, and the one that runs any
+    loss function and the oil-temperature model (see :func:`simulate`)."""
     if not 0.0 < dt_s <= MAX_DT_S:
         raise ValueError(f"time step dt_s = {dt_s:g} s: benchkit's forward model needs 0 < dt_s <= {MAX_DT_S:g} s")
     m = model
@@ -245,18 +321,4 @@ def simulate(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float =
         rec["fuel_cumulative_l"][k] = fuel_g / 1000.0 / m.fuel_density_kg_per_l
         v, w_e = v_new, w_e_new
     acc["kinetic_energy_change_j"] = kinetic(v, w_e, v * ratio * i0 / r) - ke0
-    series = pd.DataFrame(rec)
-    fuel_l = fuel_g / 1000.0 / m.fuel_density_kg_per_l
-    dist_km = float(np.trapezoid(series["vehicle_speed_kmh"], series["time_s"]) / 3600.0)
-    phases = {}
-    for name, (t0, t1) in cycle.phases.items():
-        sel = (series["time_s"] >= t0) & (series["time_s"] <= t1)
-        s = series[sel]
-        d = float(np.trapezoid(s["vehicle_speed_kmh"], s["time_s"]) / 3600.0)
-        f = float(s["fuel_cumulative_l"].iloc[-1] - s["fuel_cumulative_l"].iloc[0]) if len(s) else 0.0
-        phases[name] = 100.0 * f / d if d > 0 else math.nan
-    return SimResult(condition=cycle.name, mode=mode, fuel_l=fuel_l, distance_km=dist_km,
-                     l_per_100km=100.0 * fuel_l / dist_km if dist_km > 0 else math.nan, phases=phases,
-                     trace=trace_deviation(series["time_s"].to_numpy(), series["vehicle_speed_kmh"].to_numpy(),
-                                           series["target_speed_kmh"].to_numpy()),
-                     audit=acc, series=series)
+    return _result(m, cycle, mode, pd.DataFrame(rec), acc)

@@ -29,8 +29,10 @@ from benchkit.sweep.task import RESULT_COLUMNS, ChunkTask, run_chunk
 
 ID_COLUMNS = ("variant_id", "cycle", "mode", "variant_key")
 TABLE_COLUMNS = (*ID_COLUMNS, *PARAMETERS, *RESULT_COLUMNS, "error")
-#: the largest batch one task simulates (memory: steps x variants floats; speed levels off)
-MAX_CHUNK = 256
+#: the most variants one task simulates: the compiled kernel's cost is the same per variant in
+#: any chunk, so chunks only need to be large against the per-task overhead (milliseconds) and
+#: small enough to balance the workers and move the progress bar
+MAX_CHUNK = 64
 GROUP_PARAMETERS = tuple(n for n, p in PARAMETERS.items() if p.kind == "group")
 
 
@@ -92,7 +94,7 @@ def plan(spec: SweepSpec, base: SweepBase) -> pd.DataFrame:
 def _chunk_size(spec: SweepSpec, n: int, workers: int) -> int:
     if spec.run.chunk_size:
         return spec.run.chunk_size
-    return max(1, min(MAX_CHUNK, math.ceil(n / (2 * workers))))
+    return max(1, min(MAX_CHUNK, math.ceil(n / (4 * workers))))
 
 
 def make_tasks(spec: SweepSpec, base: SweepBase, todo: pd.DataFrame, workers: int) -> list[ChunkTask]:
@@ -130,6 +132,10 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
             reused += 1
     todo = plan_df[~bad & ~plan_df["variant_key"].isin(list(results))].drop_duplicates("variant_key")
     tasks = make_tasks(spec, base, todo, backend.workers)
+    if tasks:
+        from benchkit.sim.kernel import warm_up
+
+        warm_up()  # compile (or load) the kernel here, before workers fork from this process
     total, done = len(plan_df), len(plan_df) - len(todo)
     if on_progress:
         on_progress(done, total)
