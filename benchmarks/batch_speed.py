@@ -38,7 +38,7 @@ def main() -> None:
     mass = car.mass_kg + rng.uniform(-200, 300, nv)
     blend = rng.uniform(-1, 1, nv)
     print("| run | variants | wall time | L/100 km |\n|---|---|---|---|")
-    print(f"| single NEDC forecast (scalar loop) | 1 | {t_single:.3f} s | {single.l_per_100km:.3f} |")
+    print(f"| single NEDC forecast (simulate, compiled kernel) | 1 | {t_single:.3f} s | {single.l_per_100km:.3f} |")
     for label, kw in (("mass sweep", {"mass_kg": mass}),
                       ("mass x loss between the bound maps", {"mass_kg": mass, "loss_blend": blend,
                                                                "lower_loss": look["lower"], "upper_loss": look["upper"]})):

@@ -4,8 +4,10 @@ The sweep: final-drive ratio 4.6..6.6 (10 values) x test mass 1500..1950 kg (10)
 between the lower- and upper-bound maps (10 values of loss_blend) on the paper car with the
 bundled sample's map, chunks chosen automatically. Every configuration starts from an empty
 result store; the base car (and its generated schedule) is built once, outside the timing.
-A started Dask LocalCluster's start-up is timed separately from its sweep. The result tables
-of all configurations are compared row by row (they must be identical).
+A started Dask LocalCluster's start-up is timed separately from its sweep. The compiled kernel
+is loaded once before any timing. Each configuration runs ``--repeats`` times (each from an
+empty store); the median wall time is reported, with the min and max. The result tables of all
+runs are compared row by row (they must be identical).
 
 Usage: python benchmarks/sweep_speed.py [--variants 1000] [--processed processed]
        [--configs inprocess processes:1 processes:2 dask:1 dask:2]
@@ -21,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from benchkit.backends import get_backend
@@ -50,6 +53,7 @@ def main() -> None:
     ap.add_argument("--variants", type=int, default=1000, help="a cube: rounded to n_side**3")
     ap.add_argument("--processed", default="processed")
     ap.add_argument("--configs", nargs="+", default=["inprocess", "processes:1", "processes:2", "dask:1", "dask:2"])
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = ap.parse_args()
     n_side = max(1, round(args.variants ** (1 / 3)))
@@ -58,6 +62,9 @@ def main() -> None:
     spec = read_spec(tmp / "bench.toml")
     t = time.perf_counter()
     base = build_base(spec)
+    from benchkit.sim.kernel import warm_up
+
+    warm_up()
     print(f"{n_side ** 3} variants over NEDC; base car built in {time.perf_counter() - t:.1f} s; "
           f"{os.cpu_count()} CPU cores")
     rows, tables = [], {}
@@ -66,17 +73,20 @@ def main() -> None:
         t = time.perf_counter()
         be = get_backend(name, workers=int(w or 0), scheduler="local-cluster" if name == "dask" else None)
         startup = time.perf_counter() - t
+        walls = []
         with be:
-            t = time.perf_counter()
-            res = run_sweep(spec, be, ResultStore(tmp / f"store-{cfg.replace(':', '-')}"), base=base)
-            wall = time.perf_counter() - t
-        tables[cfg] = res.table
+            for rep in range(args.repeats):
+                t = time.perf_counter()
+                res = run_sweep(spec, be, ResultStore(tmp / f"store-{cfg.replace(':', '-')}-{rep}"), base=base)
+                walls.append(time.perf_counter() - t)
+                tables[f"{cfg}#{rep}"] = res.table
+        wall = float(np.median(walls))
         rows.append({"config": cfg, "backend": name, "workers": be.workers, "tasks": res.tasks, "failed": res.failed,
-                     "startup_s": round(startup, 2), "wall_s": round(wall, 2),
-                     "ms_per_variant": round(1000 * wall / res.rows, 1)})
+                     "startup_s": round(startup, 2), "wall_s": round(wall, 2), "wall_min_s": round(min(walls), 2),
+                     "wall_max_s": round(max(walls), 2), "ms_per_variant": round(1000 * wall / res.rows, 1)})
         print(rows[-1], flush=True)
-    ref_cfg = args.configs[0]
-    same = {cfg: bool(tables[cfg].equals(tables[ref_cfg])) for cfg in args.configs}
+    ref_cfg = next(iter(tables))
+    same = {cfg: bool(tables[cfg].equals(tables[ref_cfg])) for cfg in tables}
     df = pd.DataFrame(rows)
     print()
     cols = list(df.columns)

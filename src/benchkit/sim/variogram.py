@@ -22,9 +22,8 @@ user-supplied schedule CSV replaces it one for one.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
-
 from benchkit.sim.engine import RPM_TO_RADS, Engine
+from benchkit.sim.interp import bilinear_array
 from benchkit.sim.schedule import SpeedSchedule
 
 SPEEDS_KMH = tuple(float(v) for v in range(0, 205, 5))
@@ -32,13 +31,10 @@ PEDALS_PCT = tuple(float(p) for p in range(0, 101, 10))
 
 
 def _engine_arrays(eng: Engine):
-    fuel = RegularGridInterpolator((np.array(eng.fuel_speeds_rpm), np.array(eng.fuel_torques_nm)),
-                                   np.array(eng.fuel_g_per_s), bounds_error=False, fill_value=None)
+    ns, ts, z = np.array(eng.fuel_speeds_rpm), np.array(eng.fuel_torques_nm), np.array(eng.fuel_g_per_s)
 
-    def fuel_gps(n, t):
-        n = np.clip(n, eng.fuel_speeds_rpm[0], eng.fuel_speeds_rpm[-1])
-        t = np.clip(t, eng.fuel_torques_nm[0], eng.fuel_torques_nm[-1])
-        return fuel(np.stack([n, t], axis=-1))
+    def fuel_gps(n, t):  # bilinear, held at the map's edges (scipy's RegularGridInterpolator costs 0.6 s to import)
+        return bilinear_array(ns, ts, z, n, t)
 
     def t_max(n):
         return np.interp(n, eng.speeds_rpm, eng.max_torque_nm)

@@ -33,6 +33,9 @@ TABLE_COLUMNS = (*ID_COLUMNS, *PARAMETERS, *RESULT_COLUMNS, "error")
 #: any chunk, so chunks only need to be large against the per-task overhead (milliseconds) and
 #: small enough to balance the workers and move the progress bar
 MAX_CHUNK = 64
+#: finished rows are written to the store at most this often (and when the run ends or is
+#: interrupted): one atomic Parquet file per write, so a sweep of small tasks is not slowed by them [s]
+SAVE_EVERY_S = 2.0
 GROUP_PARAMETERS = tuple(n for n, p in PARAMETERS.items() if p.kind == "group")
 
 
@@ -139,17 +142,25 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
     total, done = len(plan_df), len(plan_df) - len(todo)
     if on_progress:
         on_progress(done, total)
-    for out in backend.imap_unordered(run_chunk, tasks):
-        task = tasks[out.index]
-        rows = out.result if not out.error else [
-            {"variant_key": k, **dict.fromkeys(RESULT_COLUMNS, np.nan), "error": f"task failed: {out.error}"}
-            for k, _ in task.variants]
-        store.put(rows)  # before anything else: a run stopped after this keeps the task's work
-        for r in rows:
-            results[r["variant_key"]] = r
-        done += len(rows)
-        if on_progress:
-            on_progress(done, total)
+    unsaved: list[dict] = []
+    last_save = time.perf_counter()
+    try:
+        for out in backend.imap_unordered(run_chunk, tasks):
+            task = tasks[out.index]
+            rows = out.result if not out.error else [
+                {"variant_key": k, **dict.fromkeys(RESULT_COLUMNS, np.nan), "error": f"task failed: {out.error}"}
+                for k, _ in task.variants]
+            unsaved += rows
+            if time.perf_counter() - last_save >= SAVE_EVERY_S:
+                store.put(unsaved)
+                unsaved, last_save = [], time.perf_counter()
+            for r in rows:
+                results[r["variant_key"]] = r
+            done += len(rows)
+            if on_progress:
+                on_progress(done, total)
+    finally:  # also when interrupted: what finished is kept, the next run resumes after it
+        store.put(unsaved)
     res = pd.DataFrame([results[k] for k in plan_df["variant_key"]]).drop(columns="variant_key")
     table = pd.concat([plan_df[list(ID_COLUMNS) + list(PARAMETERS)].reset_index(drop=True), res], axis=1)
     table["within_tolerance"] = table["within_tolerance"].astype("boolean")
