@@ -222,6 +222,15 @@ def test_the_command_writes_its_outputs_and_reuses_them(processed, tmp_path):
     m2 = json.loads(r.stdout)
     assert m2["computed"] == 0 and m2["reused"] == 4
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), first, check_exact=True)
+    # one more mass: only its two rows are computed (on two processes), the four others reused
+    spec.write_text(spec.read_text().replace("mass_kg = [1600, 1800]", "mass_kg = [1600, 1800, 2000]"))
+    r = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "2", "--json", "--no-plots"])
+    m3 = json.loads(r.stdout)
+    assert m3["computed"] == 2 and m3["reused"] == 4 and m3["backend"] == {"backend": "processes", "workers": 2}
+    third = pd.read_parquet(out / "results.parquet")
+    pd.testing.assert_frame_equal(third[third["mass_kg"] != 2000].reset_index(drop=True),
+                                  first.drop(columns="variant_id").assign(variant_id=[0, 1, 3, 4])[third.columns],
+                                  check_exact=True)
 
 
 def test_the_bundled_example_spec_is_valid():
@@ -231,3 +240,78 @@ def test_the_bundled_example_spec_is_valid():
     variants = design_variants(spec)
     assert len(variants) == 45  # as its comment says: 5 x 3 x 3
     assert spec.resolve(spec.base.processed).name == "processed"
+
+
+def _keys(spec_path):
+    from benchkit.sweep.run import plan
+
+    spec = read_spec(spec_path)
+    return list(plan(spec, build_base(spec))["variant_key"])
+
+
+def test_a_changed_input_gets_new_keys_and_an_unchanged_one_keeps_them(processed, tmp_path):
+    body = 'mass_kg = [1600, 1800]'
+    k0 = _keys(write_spec(tmp_path / "a", processed, body))
+    assert k0 == _keys(write_spec(tmp_path / "b", processed, body))  # same content, other folder: same keys
+    assert len(set(k0)) == 2
+    assert set(k0).isdisjoint(_keys(write_spec(tmp_path / "c", processed, body, run="dt_s = 0.05")))
+    assert set(k0).isdisjoint(_keys(write_spec(tmp_path / "d", processed, body, run='mode = "cruise"')))
+    p = write_spec(tmp_path / "e", processed, body)
+    (tmp_path / "e" / "ece15.csv").write_text("time_s,speed_kmh\n0,0\n20,30\n40,30\n50,0\n60,0\n")
+    assert set(k0).isdisjoint(_keys(p))  # another cycle under the same name
+    p = write_spec(tmp_path / "f", processed, body)
+    p.write_text(p.read_text().replace('preset = "paper-car"', 'preset = "paper-car"\nmethod = "interpolated"'))
+    assert set(k0).isdisjoint(_keys(p))  # another lookup method
+
+
+def test_swept_schedules_by_content_blends_and_effective_columns(processed, tmp_path):
+    from benchkit.sweep.task import _GROUP_CACHE
+
+    spec_path = write_spec(tmp_path, processed, 'schedule = ["optimal", "flat.csv"]\nloss_blend = [-0.5, 0.5]')
+    rows = "".join(f"{v},{t},{n}\n" for v in (0, 50, 200) for t, n in ((0, 1400), (100, 2600)))
+    (tmp_path / "flat.csv").write_text("vehicle_speed_kmh,throttle_pct,input_speed_rpm\n" + rows)
+    spec = read_spec(spec_path)
+    with InProcessBackend() as be:
+        res = run_sweep(spec, be, ResultStore(tmp_path / "store"))
+    t = res.table
+    assert (t["error"] == "").all() and len(t) == 4
+    assert list(t["schedule"]) == ["optimal", "optimal", "flat.csv", "flat.csv"]
+    assert list(t["loss_blend"]) == [-0.5, 0.5, -0.5, 0.5] and (t["map_bound"] == "").all()
+    assert (t["mass_kg"] == 1681.0).all() and (t["final_drive_ratio"] == 5.6).all()  # the base car's
+    assert t.loc[1, "cvt_loss_j"] > t.loc[0, "cvt_loss_j"]  # further towards the upper map
+    assert t.loc[2, "l_per_100km"] != t.loc[0, "l_per_100km"]  # the table schedule drives differently
+    # the CSV edited, in the same process: new keys, and the new table is used, not a cached one
+    assert _GROUP_CACHE
+    (tmp_path / "flat.csv").write_text("vehicle_speed_kmh,throttle_pct,input_speed_rpm\n" + rows.replace(",2600", ",3400"))
+    with InProcessBackend() as be:
+        again = run_sweep(read_spec(spec_path), be, ResultStore(tmp_path / "store"))
+    assert again.reused == 2 and again.computed == 2  # the optimal-schedule rows are reused
+    assert again.table.loc[2, "variant_key"] != t.loc[2, "variant_key"]
+    assert again.table.loc[2, "l_per_100km"] != t.loc[2, "l_per_100km"]
+
+
+def test_unknown_cycle_or_mode_is_a_spec_error(processed, tmp_path):
+    with pytest.raises(InputError, match="unknown"):
+        read_spec(write_spec(tmp_path, processed, "mass_kg = [1600]", run='mode = "robot"'))
+    p = write_spec(tmp_path, processed, "mass_kg = [1600]", name="c")
+    p.write_text(p.read_text().replace('cycles = ["ece15.csv"]', 'cycles = ["nedc2"]'))
+    with pytest.raises(InputError, match="c.toml"):
+        read_spec(p)
+
+
+def _die(x):
+    import os
+
+    if x == 1:
+        os._exit(3)  # a worker lost (killed, out of memory)
+    return x
+
+
+def test_a_dead_worker_fails_its_pending_tasks_and_the_pool_recovers():
+    from benchkit.backends.local import ProcessBackend
+
+    with ProcessBackend(workers=2) as be:
+        out = list(be.imap_unordered(_die, [0, 1, 2, 3]))
+        assert any("worker process died" in o.error for o in out) and len(out) == 4
+        again = sorted((o.index, o.result) for o in be.imap_unordered(_die, [0, 2, 4]))
+        assert again == [(0, 0), (1, 2), (2, 4)]

@@ -35,7 +35,7 @@ class DaskBackend(Backend):
         super().__init__(workers)
         distributed = _import_distributed()
         self.scheduler = scheduler
-        self._cluster = None
+        self._cluster = self._client = None
         try:
             if scheduler == LOCAL_CLUSTER:
                 self._cluster = distributed.LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
@@ -43,10 +43,15 @@ class DaskBackend(Backend):
                 self._client = distributed.Client(self._cluster)
             else:
                 self._client = distributed.Client(scheduler, timeout="20s")
-                self.workers = max(1, len(self._client.scheduler_info(n_workers=-1).get("workers", {})))
-        except (OSError, TimeoutError) as exc:
+                n = len(self._client.scheduler_info(n_workers=-1).get("workers", {}))
+                if n == 0:
+                    self.close()
+                    raise BackendError(f"the Dask scheduler {scheduler} has no workers; start some with "
+                                       f"`dask worker {scheduler}` and run again")
+                self.workers = n
+        except (OSError, TimeoutError, ValueError) as exc:
             self.close()
-            raise BackendError(f"cannot reach the Dask scheduler {scheduler}: {describe(exc)}") from None
+            raise BackendError(f"cannot use the Dask scheduler {scheduler}: {describe(exc)}") from None
 
     def describe(self) -> dict:
         return {**super().describe(), "scheduler": self.scheduler}
@@ -55,7 +60,7 @@ class DaskBackend(Backend):
         distributed = _import_distributed()
         futures = {}
         for i, t in enumerate(tasks):
-            futures[self._client.submit(fn, t, pure=False, key=f"benchkit-{i}-{id(futures)}")] = i
+            futures[self._client.submit(fn, t, pure=False)] = i  # pure=False: a unique key per call
         try:
             for fut in distributed.as_completed(list(futures)):
                 i = futures[fut]

@@ -31,7 +31,13 @@ class InProcessBackend(Backend):
 
 
 class ProcessBackend(Backend):
-    """A pool of ``workers`` local processes (forked on Linux: no re-import per worker)."""
+    """A pool of ``workers`` local processes.
+
+    On Linux with Python 3.11 they are forked (no re-import per worker; they inherit the
+    compiled simulator); elsewhere, and from Python 3.12 (which deprecates forking a process
+    that has threads), they start from a fork server. A worker that dies breaks the pool: the
+    tasks still pending are reported failed with that error and the next call starts a new pool.
+    """
 
     name = "processes"
 
@@ -41,7 +47,8 @@ class ProcessBackend(Backend):
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+            fork = sys.platform.startswith("linux") and sys.version_info < (3, 12)
+            ctx = mp.get_context("fork" if fork else ("forkserver" if sys.platform != "win32" else "spawn"))
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
         return self._pool
 
@@ -52,18 +59,22 @@ class ProcessBackend(Backend):
             return
         pool = self._executor()
         futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
+        broken = False
         try:
             for fut in as_completed(futures):
                 i = futures[fut]
                 try:
                     yield TaskOutcome(i, result=fut.result())
                 except BrokenProcessPool as exc:
+                    broken = True
                     yield TaskOutcome(i, error=f"worker process died: {describe(exc)}")
                 except Exception as exc:  # noqa: BLE001
                     yield TaskOutcome(i, error=describe(exc))
         finally:
             for fut in futures:
                 fut.cancel()
+            if broken:  # a broken pool takes no more work: the next call starts a new one
+                self.close()
 
     def close(self) -> None:
         if self._pool is not None:

@@ -58,7 +58,17 @@ def overdrive_ratio(n_v_rpm_per_mph: float, axle_ratio: float, wheel_radius_m: f
 
 
 def scaled_cvt_loss(loss: CvtLoss, k: float) -> CvtLoss:
-    """T_loss'(i, n, T) = k T_loss(i, n, T / k): the map of a CVT k times as strong."""
+    """T_loss'(i, n, T) = k T_loss(i, n, T / k): the map of a CVT k times as strong.
+
+    A map lookup is scaled as a map (``MapSet.scaled_in_torque``), so that the simulator's
+    compiled loop can run it; any other loss function is wrapped.
+    """
+    owner = getattr(loss, "__self__", None)
+    if getattr(loss, "__name__", "") == "torque_loss_nm" and hasattr(owner, "maps") and hasattr(owner, "bound"):
+        from benchkit.maps.lookup import MapLookup
+
+        return MapLookup(owner.maps.scaled_in_torque(k), owner.method, bound=owner.bound).torque_loss_nm
+
     def scaled(ratio, n, t):
         return k * loss(ratio, n, t / k)
 

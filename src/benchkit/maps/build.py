@@ -100,6 +100,19 @@ class MapSet:
     def shape(self) -> tuple[int, int, int]:
         return self.loss_nm.shape
 
+    def scaled_in_torque(self, k: float) -> "MapSet":
+        """The map of a CVT ``k`` times as strong: T_loss'(i, n, T) = k T_loss(i, n, T / k).
+
+        Torque axis and losses are multiplied by ``k``; efficiencies and flags are kept.
+        """
+        if not k > 0:
+            raise ValueError(f"torque scale must be > 0, got {k:g}")
+        from dataclasses import replace
+
+        return replace(self, torques_nm=self.torques_nm * k, loss_nm=self.loss_nm * k,
+                       loss_lower_nm=self.loss_lower_nm * k, loss_upper_nm=self.loss_upper_nm * k,
+                       loss_u95_nm=self.loss_u95_nm * k)
+
     @property
     def band_edges_rpm(self) -> np.ndarray:
         """(S-1,) band edges of Eq. 45 (:func:`band_edges_rpm`) [r/min]."""

@@ -57,7 +57,8 @@ class SpeedRule:
     ``s1``, so that value = (1 - w) band[s0] + w band[s1].
 
     ``kernel_code`` names the rule to benchkit's compiled simulator (``benchkit.sim.kernel``);
-    a rule without one (None) is looked up through Python and the simulator uses its Python loop.
+    a rule that does not set its own (None, or only inherited) is looked up through Python and
+    the simulator uses its Python loop.
     """
 
     kernel_code: int | None = None
@@ -201,7 +202,9 @@ class MapLookup:
 
     def loss_tables(self) -> LossTables | None:
         """The lookup as :class:`LossTables`; None for a method without a ``kernel_code``."""
-        if self.rule.kernel_code is None:
+        # only a rule that declares its own code (a subclass may change scalar/array), and only
+        # this class's lookup (a subclass may change torque_loss_nm)
+        if type(self.rule).__dict__.get("kernel_code") is None or type(self).torque_loss_nm is not MapLookup.torque_loss_nm:
             return None
         f = np.ascontiguousarray
         return LossTables(self.rule.kernel_code, f(self.rule.speeds, dtype=float), f(self.rule.edges, dtype=float),

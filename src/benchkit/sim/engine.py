@@ -81,8 +81,9 @@ class Engine:
 
 
 def scale_engine(engine: Engine, scale: float) -> Engine:
-    """The engine scaled by ``scale`` in torque, speeds kept: the displacement scaling of the
-    ``paper-car`` preset (``benchkit.sim.presets``), applied to any engine.
+    """The engine scaled by ``scale`` in torque, speeds kept, applied to any engine (the
+    ``paper-car`` preset's torque scaling, without its rebuilt friction curve and Willans
+    extension: here the engine's own curves are scaled).
 
     T_max' = s T_max, T_M' = s T_M (friction scales with displacement), and the fuel map
     fuel'(n, T') = s fuel(n, T'/s): the same BSFC at the same relative load. Accessory torque,

@@ -50,6 +50,21 @@ def _file_sha(path: Path) -> str:
         raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
 
 
+def model_code_sha256() -> str:
+    """sha256 of the source of everything a forecast's numbers come from (the simulator, the map
+    lookup), so that a stored result is never reused after the model's code changed, whatever
+    the version number says."""
+    from importlib import resources
+
+    h = hashlib.sha256()
+    root = resources.files("benchkit")
+    files = sorted((root / "sim").iterdir(), key=lambda f: f.name)
+    for f in [*files, root / "maps" / "lookup.py", root / "maps" / "build.py"]:
+        if f.name.endswith(".py"):
+            h.update(f.name.encode() + f.read_bytes())
+    return h.hexdigest()
+
+
 def _vehicle_files(vehicle: Path) -> list[Path]:
     from benchkit.io.vehicle import read_vehicle
 
@@ -70,14 +85,14 @@ def build_base(spec: SweepSpec) -> SweepBase:
     vehicle = spec.resolve(b.vehicle) if b.vehicle else None
     schedule_csv = spec.resolve(b.schedule) if b.schedule else None
     dl = build_driveline(b.preset, vehicle, look["mean"].torque_loss_nm, schedule_csv)
-    parts = {"benchkit": __version__, "preset": b.preset, "method": b.method,
+    parts = {"benchkit": __version__, "model_code": model_code_sha256(), "preset": b.preset, "method": b.method,
              "map_content_sha256": art.manifest["content_sha256"],
              "vehicle_files": [_file_sha(p) for p in _vehicle_files(vehicle)] if vehicle else [],
              "schedule": _file_sha(schedule_csv) if schedule_csv else None}
     digest = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
     schedules, sched_sha = {}, {}
     for name in spec.parameters.get("schedule", []) if isinstance(spec.parameters.get("schedule"), list) else []:
-        if name != "optimal":
+        if name != "optimal" and str(name).lower().endswith(".csv"):  # other values fail their variants
             path = spec.resolve(name)
             schedules[name] = read_schedule_csv(path)
             sched_sha[name] = _file_sha(path)

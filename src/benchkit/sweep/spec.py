@@ -81,6 +81,24 @@ class RunSection(BaseModel):
     dt_s: float = Field(default=0.1, gt=0, le=MAX_DT_S)
     chunk_size: Optional[int] = Field(default=None, ge=1, description="variants per task; default: automatic")
 
+    @field_validator("cycles")
+    @classmethod
+    def _known_cycles(cls, v: list[str]) -> list[str]:
+        from benchkit.sim.cycles import get_cycle
+
+        for name in v:
+            if not name.strip().lower().endswith(".csv"):
+                get_cycle(name)  # ValueError listing the bundled cycles
+        return v
+
+    @field_validator("mode")
+    @classmethod
+    def _known_mode(cls, v: str) -> str:
+        from benchkit.sim.driver import get_driver
+
+        get_driver(v)  # ValueError naming the modes
+        return v
+
 
 class DesignSection(BaseModel):
     model_config = ConfigDict(extra="forbid")

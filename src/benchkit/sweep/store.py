@@ -1,9 +1,10 @@
 """The result store: finished variants, content-addressed, so that a re-run resumes.
 
 A variant's key (:func:`variant_key`) is the sha256 of everything its result depends on: the
-base digest (car files, map content, benchkit version), the cycle's content, the driver mode,
-the time step and the variant's parameters. Each finished task writes its successful rows as one
-Parquet file, atomically; failed variants are not stored and are tried again on the next run.
+base digest (car files, map content, benchkit version and the model's source code), the
+cycle's content, the driver mode, the time step and the variant's parameters. Finished rows are
+written as one Parquet file per write, atomically (``sweep.run`` writes at most every 2 s and
+when the run ends or is interrupted); failed variants are not stored and are tried again.
 Any number of sweeps may share a store: equal keys are equal results.
 """
 

@@ -45,7 +45,7 @@ _GROUP_CACHE: OrderedDict = OrderedDict()  # per process: a group's driveline is
 
 def group_driveline(base: SweepBase, engine_scale: float, schedule: str | None) -> Driveline:
     """The base driveline with the group's engine and schedule (cached per process)."""
-    key = (base.digest, engine_scale, schedule)
+    key = (base.digest, engine_scale, schedule, base.schedule_digests.get(schedule))  # a CSV by content
     if key in _GROUP_CACHE:
         _GROUP_CACHE.move_to_end(key)
         return _GROUP_CACHE[key]
