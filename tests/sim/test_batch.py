@@ -12,7 +12,9 @@ from benchkit.maps import MapLookup, build_maps
 from benchkit.reduce.campaign import ReduceSettings, reduce_campaign
 from benchkit.sim.batch import simulate_batch
 from benchkit.sim.cycles import get_cycle
-from benchkit.sim.loop import simulate_python as simulate  # the Python reference: the batch runs the kernel
+from benchkit.sim.loop import (
+    simulate_python as simulate,  # the Python reference: the batch runs the kernel
+)
 from benchkit.sim.presets import paper_car
 
 

@@ -5,6 +5,12 @@ only moves work; it never changes a result: each task is one call of a pure, imp
 function on a picklable argument.
 """
 
-from benchkit.backends.base import BACKENDS, Backend, BackendError, TaskOutcome, get_backend
+from benchkit.backends.base import (
+    BACKENDS,
+    Backend,
+    BackendError,
+    TaskOutcome,
+    get_backend,
+)
 
 __all__ = ["BACKENDS", "Backend", "BackendError", "TaskOutcome", "get_backend"]

@@ -30,8 +30,8 @@ together, returning an ``ndarray`` of the broadcast shape).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from bisect import bisect_left, bisect_right
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np

@@ -11,6 +11,7 @@ import typer
 from benchkit.cli_output import emit_json, err, fail
 from benchkit.io.errors import InputError
 
+
 def _lookups(processed: Path, campaign: Optional[str], version: str, method: str):
     from benchkit.maps.artefact import load_lookups
 

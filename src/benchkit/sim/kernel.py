@@ -371,7 +371,7 @@ def warm_up() -> None:
 
     Call it before forking workers so that they inherit the compiled code.
     """
-    z1, o1 = np.zeros(2), np.ones(2)
+    z1 = np.zeros(2)
     grid = np.ones((2, 2))
     par = np.array([[1000.0, 4.0, 0.5, 2.5, 0.0, 1.0, 100.0, 0.0, 0.03]])
     veh = (0.3, 0.1, 4.0, 1.0, 0.2, 0.05, 20.0, 15.0, 1.0, 1e5, 200.0, 0.745)

@@ -22,6 +22,7 @@ user-supplied schedule CSV replaces it one for one.
 from __future__ import annotations
 
 import numpy as np
+
 from benchkit.sim.engine import RPM_TO_RADS, Engine
 from benchkit.sim.interp import bilinear_array
 from benchkit.sim.schedule import SpeedSchedule

@@ -30,7 +30,6 @@ def sweep_cmd(
 ) -> None:
     """Forecast every variant of SPEC over its cycles; finished variants are reused on a re-run."""
     from benchkit.sweep.base import build_base
-    from benchkit.sweep.run import run_sweep
     from benchkit.sweep.spec import read_spec
     from benchkit.sweep.store import ResultStore
     from benchkit.sweep.write import write_outputs
@@ -70,7 +69,13 @@ def _run(spec, base, be, store, show: bool):
     if not show:
         return run_sweep(spec, be, store, base=base)
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:

@@ -6,7 +6,11 @@ import hashlib
 from pathlib import Path
 
 from benchkit import __version__
-from benchkit.io.atomic import atomic_write_json, atomic_write_parquet, atomic_write_text
+from benchkit.io.atomic import (
+    atomic_write_json,
+    atomic_write_parquet,
+    atomic_write_text,
+)
 from benchkit.sweep.plots import plot_best, plot_parameter_effects
 from benchkit.sweep.run import TABLE_COLUMNS, SweepResult
 from benchkit.sweep.spec import SweepSpec
