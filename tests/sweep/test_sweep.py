@@ -233,13 +233,27 @@ def test_the_command_writes_its_outputs_and_reuses_them(processed, tmp_path):
                                   check_exact=True)
 
 
-def test_the_bundled_example_spec_is_valid():
+def test_the_bundled_example_spec_runs(processed, tmp_path):
+    """The README's example, run end to end on the sample map (its processed/ path redirected)."""
     from pathlib import Path
 
-    spec = read_spec(Path(__file__).parents[2] / "examples" / "sweep-final-drive.toml")
-    variants = design_variants(spec)
-    assert len(variants) == 45  # as its comment says: 5 x 3 x 3
+    src = Path(__file__).parents[2] / "examples" / "sweep-final-drive.toml"
+    spec = read_spec(src)
+    assert len(design_variants(spec)) == 45  # as its comment says: 5 x 3 x 3
     assert spec.resolve(spec.base.processed).name == "processed"
+    copy = tmp_path / src.name
+    copy.write_text(src.read_text().replace('processed = "../processed"', f'processed = "{processed}"'))
+    r = runner.invoke(app, ["sweep", str(copy), "--out", str(tmp_path / "out"), "--backend", "inprocess", "--json"])
+    assert r.exit_code == 0, r.output
+    m = json.loads(r.stdout)
+    assert m["rows"] == 45 and m["failed"] == 0
+    t = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    assert (t["seconds_outside_tolerance"] <= 5).all()  # every variant of the paper car drives NEDC
+    # the lower-bound map never costs more fuel than the upper, variant for variant
+    key = ["final_drive_ratio", "mass_kg"]
+    lo = t[t["map_bound"] == "lower"].set_index(key)["l_per_100km"]
+    hi = t[t["map_bound"] == "upper"].set_index(key)["l_per_100km"]
+    assert (lo < hi).all()
 
 
 def _keys(spec_path):
