@@ -329,3 +329,13 @@ def test_a_dead_worker_fails_its_pending_tasks_and_the_pool_recovers():
         assert any("worker process died" in o.error for o in out) and len(out) == 4
         again = sorted((o.index, o.result) for o in be.imap_unordered(_die, [0, 2, 4]))
         assert again == [(0, 0), (1, 2), (2, 4)]
+
+
+def test_progress_reaches_the_total_when_the_design_repeats_a_variant(processed, tmp_path):
+    spec = read_spec(write_spec(tmp_path, processed, "mass_kg = [1600, 1600, 1700]"))
+    seen = []
+    with InProcessBackend() as be:
+        res = run_sweep(spec, be, ResultStore(tmp_path / "store"), on_progress=lambda d, t: seen.append((d, t)))
+    assert res.computed == 2 and len(res.table) == 3  # the repeated variant ran once, is reported twice
+    assert res.table.loc[0, "l_per_100km"] == res.table.loc[1, "l_per_100km"]
+    assert seen[0] == (0, 3) and seen[-1] == (3, 3)

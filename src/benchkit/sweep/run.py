@@ -139,7 +139,9 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
         from benchkit.sim.kernel import warm_up
 
         warm_up()  # compile (or load) the kernel here, before workers fork from this process
-    total, done = len(plan_df), len(plan_df) - len(todo)
+    rows_per_key = plan_df["variant_key"].value_counts()  # a design may repeat a variant
+    total = len(plan_df)
+    done = total - int(rows_per_key[todo["variant_key"]].sum()) if len(todo) else total
     if on_progress:
         on_progress(done, total)
     unsaved: list[dict] = []
@@ -156,7 +158,7 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
                 unsaved, last_save = [], time.perf_counter()
             for r in rows:
                 results[r["variant_key"]] = r
-            done += len(rows)
+            done += int(sum(rows_per_key[r["variant_key"]] for r in rows))
             if on_progress:
                 on_progress(done, total)
     finally:  # also when interrupted: what finished is kept, the next run resumes after it
