@@ -30,7 +30,7 @@ drums: $(STAMP)
 	$(BIN)/benchkit sample-drum --out drums/paper-car --effect oil_temperature=1 --effect ratio_tracking=0.10 --if-missing
 
 pipeline: sample drums
-	$(BIN)/benchkit pipeline --raw raw --processed processed --drums drums
+	$(BIN)/benchkit pipeline --raw raw --processed processed --drums drums --sweeps examples
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

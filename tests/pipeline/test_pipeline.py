@@ -132,3 +132,35 @@ def test_forecasts_are_the_same_on_every_backend(raw, tmp_path):
         assert len(runs) == 2
         got[backend] = runs
     assert got["inprocess"] == got["processes"]
+
+
+def test_sweeps_run_nightly_and_only_what_changed(raw, tmp_path):
+    processed = tmp_path / "processed"
+    specs = tmp_path / "sweeps"
+    specs.mkdir()
+    (specs / "short.csv").write_text("time_s,speed_kmh\n0,0\n10,0\n25,35\n60,35\n75,0\n80,0\n")
+    (specs / "fd.toml").write_text(f'''name = "fd"
+[base]
+processed = "{processed}"
+campaign = "small"
+[run]
+cycles = ["short.csv"]
+[parameters]
+final_drive_ratio = [5.0, 6.0]
+''')
+    first = json.loads(_run(raw, processed, "--sweeps", str(specs)).stdout)
+    assert first["sweeps_run"] == [{"sweep": "fd", "rows": 2, "computed": 2, "reused": 0, "failed": 0}]
+    assert (processed / "sweeps" / "fd" / "results.parquet").is_file()
+    second = _run(raw, processed, "--sweeps", str(specs))
+    assert second.exit_code == 0 and json.loads(second.stdout)["sweeps_skipped"] == ["fd"]
+    assert "nothing changed" in second.output
+    # a changed raw file gives a new map version (as in the test above): new keys, the sweep runs again
+    f = raw / "small" / "runs" / "cvt_r1.050_n2000_t160_rep2.csv"
+    lines = f.read_text().splitlines()
+    cells = lines[150].split(",")
+    cells[2] = f"{float(cells[2]) + 5.0:.4f}"
+    lines[150] = ",".join(cells)
+    f.write_text("\n".join(lines) + "\n")
+    third = json.loads(_run(raw, processed, "--sweeps", str(specs)).stdout)
+    assert [m["version"] for m in third["maps_written"]] == ["v0002"]
+    assert third["sweeps_run"] == [{"sweep": "fd", "rows": 2, "computed": 2, "reused": 0, "failed": 0}]

@@ -339,3 +339,26 @@ def test_progress_reaches_the_total_when_the_design_repeats_a_variant(processed,
     assert res.computed == 2 and len(res.table) == 3  # the repeated variant ran once, is reported twice
     assert res.table.loc[0, "l_per_100km"] == res.table.loc[1, "l_per_100km"]
     assert seen[0] == (0, 3) and seen[-1] == (3, 3)
+
+
+def test_a_vehicle_json_base_and_its_files_in_the_key(processed, tmp_path):
+    from benchkit.sim.presets import write_paper_car
+
+    write_paper_car(tmp_path / "car")
+    body = "final_drive_ratio = [5.0, 6.0]"
+    p = write_spec(tmp_path, processed, body)
+    p.write_text(p.read_text().replace('preset = "paper-car"', 'vehicle = "car/vehicle.json"'))
+    spec = read_spec(p)
+    with InProcessBackend() as be:
+        res = run_sweep(spec, be, ResultStore(tmp_path / "store"))
+    assert (res.table["error"] == "").all() and (res.table["mass_kg"] == 1681.0).all()
+    # the same car as the preset gives the preset's numbers, to the 6 significant digits that
+    # write_paper_car gives the engine CSVs
+    q = write_spec(tmp_path / "preset", processed, body)
+    with InProcessBackend() as be:
+        ref = run_sweep(read_spec(q), be, ResultStore(tmp_path / "preset" / "store"))
+    np.testing.assert_allclose(res.table["l_per_100km"], ref.table["l_per_100km"], rtol=1e-5)
+    k0 = _keys(p)
+    fm = tmp_path / "car" / "engine_fuel_map.csv"
+    fm.write_text(fm.read_text().replace("\n500,", "\n500.0,", 1))  # same numbers, other bytes
+    assert set(k0).isdisjoint(_keys(p))  # a changed car file: new keys (content, conservatively by bytes)

@@ -23,6 +23,7 @@ def pipeline_cmd(
     raw: Path = typer.Option(Path("raw"), "--raw", help="Root of the campaign folders."),
     processed: Path = typer.Option(Path("processed"), "--processed", help="Output root."),
     drums: Optional[Path] = typer.Option(None, "--drums", help="Root of drum-test folders to diagnose (optional)."),
+    sweeps: Optional[Path] = typer.Option(None, "--sweeps", help="Folder of sweep specs to run incrementally (optional)."),
     wait: bool = typer.Option(False, "--wait", help="Wait for another run's lock instead of exiting."),
     conditions: str = typer.Option("nedc:driver,hwfet:driver,const90:cruise", "--conditions",
                                    help="Forecast conditions, condition:mode separated by commas."),
@@ -39,18 +40,20 @@ def pipeline_cmd(
     try:
         with pipeline_lock(processed, wait=wait):
             with open_backend(backend, workers, scheduler) as be:
-                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be)
+                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be, sweeps=sweeps)
     except LockedError as exc:
         err(f"error: {exc}")
         raise typer.Exit(LOCKED)
     if s.did_nothing and not s.errors:
-        err(f"nothing changed: {len(s.skipped)} campaign(s) up to date, {len(s.forecasts_skipped)} forecast(s) "
-            f"and {len(s.diagnoses_skipped)} diagnosis(es) current ({s.seconds:.1f} s)")
+        err(f"nothing changed: {len(s.skipped)} campaign(s) up to date, {len(s.forecasts_skipped)} forecast(s), "
+            f"{len(s.diagnoses_skipped)} diagnosis(es) and {len(s.sweeps_skipped)} sweep(s) current ({s.seconds:.1f} s)")
     else:
-        err(f"reduced {s.reduced or 'none'}, up to date {s.skipped or 'none'}; maps written: "
-            f"{[m['campaign'] + ' ' + m['version'] for m in s.maps_written] or 'none'}; forecasts run "
-            f"{len(s.forecasts_run)}, current {len(s.forecasts_skipped)}; diagnosed "
-            f"{[d['folder'] + ': ' + d['cause'] for d in s.diagnosed] or 'none'} ({s.seconds:.1f} s)")
+        maps = [m["campaign"] + " " + m["version"] for m in s.maps_written]
+        diagnosed = [d["folder"] + ": " + d["cause"] for d in s.diagnosed]
+        swept = [f"{w['sweep']} ({w['computed']} of {w['rows']} rows computed)" for w in s.sweeps_run]
+        err(f"reduced {s.reduced or 'none'}, up to date {s.skipped or 'none'}; maps written: {maps or 'none'}; "
+            f"forecasts run {len(s.forecasts_run)}, current {len(s.forecasts_skipped)}; diagnosed "
+            f"{diagnosed or 'none'}; sweeps run {swept or 'none'}, current {len(s.sweeps_skipped)} ({s.seconds:.1f} s)")
     for p in s.problems[:20]:
         err(f"  problem: {p}")
     for e in s.errors:

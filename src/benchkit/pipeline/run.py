@@ -43,13 +43,15 @@ class PipelineSummary:
     forecasts_skipped: list[str] = field(default_factory=list)
     diagnosed: list[dict] = field(default_factory=list)
     diagnoses_skipped: list[str] = field(default_factory=list)
+    sweeps_run: list[dict] = field(default_factory=list)
+    sweeps_skipped: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)  # excluded runs and the like: results still made
     errors: list[str] = field(default_factory=list)  # something could not be produced
     seconds: float = 0.0
 
     @property
     def did_nothing(self) -> bool:
-        return not (self.reduced or self.maps_written or self.forecasts_run or self.diagnosed)
+        return not (self.reduced or self.maps_written or self.forecasts_run or self.diagnosed or self.sweeps_run)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -82,10 +84,14 @@ def _outputs_intact(out_dir: Path) -> bool:
 
 def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_CONDITIONS,
                  settings: ReduceSettings = ReduceSettings(), preset: str = "paper-car",
-                 drums: str | Path | None = None, backend: Backend | None = None) -> PipelineSummary:
+                 drums: str | Path | None = None, backend: Backend | None = None,
+                 sweeps: str | Path | None = None) -> PipelineSummary:
     """One incremental run over every campaign under ``raw`` (see module docstring).
 
-    The forecasts run on ``backend`` (``benchkit.backends``; default: in this process).
+    The forecasts and sweeps run on ``backend`` (``benchkit.backends``; default: in this process).
+    ``sweeps``: a folder of sweep specs (``*.toml``, ``*.yaml``), each run into
+    ``processed/sweeps/<name>/`` with its store there: only variants whose inputs changed (a new
+    map version, an edited spec or car) are computed.
     """
     t0 = time.perf_counter()
     raw, processed = Path(raw), Path(processed)
@@ -116,6 +122,8 @@ def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_C
     _forecasts(processed, campaigns, conditions, preset, summ, backend)
     if drums is not None:
         _diagnoses(processed, Path(drums), campaigns, summ)
+    if sweeps is not None:
+        _sweeps(processed, Path(sweeps), summ, backend)
     summ.seconds = time.perf_counter() - t0
     stamp = summ.started_utc.replace(":", "").replace("-", "")
     atomic_write_json(processed / "pipeline" / "runs" / f"{stamp}.json", summ.to_dict())
@@ -181,6 +189,35 @@ def _diagnoses(processed: Path, drums: Path, campaigns: list[str], summ: Pipelin
                                  "plots": [str(p) for p in plots]})
         summ.diagnosed.append({"folder": f.name, "cause": dg.cause, "baseline_max_abs_error_pct":
                                dg.baseline_max_abs_error_pct, "extended_max_abs_error_pct": dg.extended_max_abs_error_pct})
+
+
+def _sweeps(processed: Path, folder: Path, summ: PipelineSummary, backend: Backend | None) -> None:
+    from benchkit.backends.local import InProcessBackend
+    from benchkit.sweep.run import run_sweep
+    from benchkit.sweep.spec import read_spec
+    from benchkit.sweep.store import ResultStore
+    from benchkit.sweep.write import write_outputs
+
+    specs = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".toml", ".yaml", ".yml")) if folder.is_dir() else []
+    if not specs:
+        summ.errors.append(f"sweeps: no sweep spec (*.toml, *.yaml) in {folder}")
+        return
+    for path in specs:
+        try:
+            spec = read_spec(path)
+            out = processed / "sweeps" / spec.name
+            res = run_sweep(spec, backend or InProcessBackend(), ResultStore(out / "store"))
+        except (InputError, ValueError) as exc:
+            summ.errors.append(f"sweep {path.name}: {exc}")
+            continue
+        if res.computed == 0 and (out / "sweep.json").is_file():
+            summ.sweeps_skipped.append(spec.name)
+            continue
+        write_outputs(spec, res, out)
+        summ.sweeps_run.append({"sweep": spec.name, "rows": res.rows, "computed": res.computed, "reused": res.reused,
+                                "failed": res.failed})
+        if res.failed:
+            summ.problems.append(f"sweep {spec.name}: {res.failed} of {res.rows} rows failed (see sweep.json)")
 
 
 @dataclass(frozen=True)
