@@ -20,7 +20,14 @@ import numpy as np
 import pandas as pd
 
 from benchkit.sim.cycles import Cycle
-from benchkit.sim.loop import AUDIT, MAX_DT_S, audit_from_kernel, simulate_python
+from benchkit.sim.loop import (
+    AUDIT,
+    MAX_DT_S,
+    audit_from_kernel,
+    audit_residual,
+    simulate_python,
+    trace_from_kernel,
+)
 from benchkit.sim.model import CvtLoss, Driveline
 from benchkit.sim.road import RoadLoad
 
@@ -96,8 +103,7 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
 
 
 def _finish(row: dict) -> dict:
-    out = sum(row[k] for k in AUDIT[2:])
-    row["audit_residual"] = (row["engine_work_j"] - out) / max(row["engine_work_positive_j"], 1.0)
+    row["audit_residual"] = audit_residual(row)
     d = row["distance_km"]
     row["l_per_100km"] = 100.0 * row["fuel_l"] / d if d > 0 else np.nan
     return row
@@ -108,10 +114,7 @@ def _row_from_kernel(o: np.ndarray, dt_s: float, n_steps: int, rho: float) -> di
 
     a = dict(zip(OUT, o))
     row = {"fuel_l": a["fuel_g"] / 1000.0 / rho, "distance_km": a["distance_km"],
-           "max_abs_deviation_kmh": a["max_abs_deviation_kmh"],
-           "rms_deviation_kmh": float(np.sqrt(a["sum_sq_deviation_kmh2"] / n_steps)),
-           "seconds_outside_tolerance": float(a["steps_outside_tolerance"] * dt_s),
-           "within_tolerance": bool(a["steps_outside_tolerance"] == 0), **audit_from_kernel(o)}
+           **trace_from_kernel(o, dt_s, n_steps), **audit_from_kernel(o)}
     return _finish(row)
 
 
@@ -142,8 +145,4 @@ def _row_from_python(m: Driveline, cycle: Cycle, mode: str, dt_s: float, p: np.n
         dl = replace(dl, schedule=type(s)(s.vehicle_speeds_kmh, s.throttles_pct,
                                           [[x * p[5] for x in row] for row in s.input_speed_rpm], s.source))
     r = simulate_python(dl, cycle, mode, dt_s)
-    t = r.trace
-    row = {"fuel_l": r.fuel_l, "distance_km": r.distance_km, "max_abs_deviation_kmh": t["max_abs_deviation_kmh"],
-           "rms_deviation_kmh": t["rms_deviation_kmh"], "seconds_outside_tolerance": t["seconds_outside_tolerance"],
-           "within_tolerance": t["within_tolerance"], **r.audit}
-    return _finish(row)
+    return _finish({"fuel_l": r.fuel_l, "distance_km": r.distance_km, **r.trace, **r.audit})

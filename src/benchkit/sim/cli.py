@@ -12,18 +12,6 @@ from benchkit.cli_output import emit_json, err, fail
 from benchkit.io.errors import InputError
 
 
-def _lookups(processed: Path, campaign: Optional[str], version: str, method: str):
-    from benchkit.maps.artefact import load_lookups
-
-    return load_lookups(processed, campaign, version, method)
-
-
-def _driveline(preset: Optional[str], vehicle: Optional[Path], loss, schedule_csv: Optional[Path]):
-    from benchkit.sim.build import build_driveline
-
-    return build_driveline(preset, vehicle, loss, schedule_csv)
-
-
 def register(app: typer.Typer) -> None:
     app.command("forecast")(forecast_cmd)
     app.command("variogram")(variogram_cmd)
@@ -48,13 +36,15 @@ def forecast_cmd(
 ) -> None:
     """Forecast fuel consumption [L/100 km] with the forward driveline model and a map artefact."""
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
+    from benchkit.maps.artefact import load_lookups
+    from benchkit.sim.build import build_driveline
     from benchkit.sim.driver import get_driver
     from benchkit.sim.forecast import forecast, paper_table, with_fuel_scale
 
     try:
         get_driver(mode)
-        art, look = _lookups(processed, campaign, version, method)
-        dl = _driveline(preset, vehicle, look["mean"].torque_loss_nm, schedule)
+        art, look = load_lookups(processed, campaign, version, method)
+        dl = build_driveline(preset, vehicle, look["mean"].torque_loss_nm, schedule)
     except (InputError, ValueError) as exc:
         fail(exc)
     if fuel_scale != 1.0:
@@ -120,10 +110,12 @@ def variogram_cmd(
 ) -> None:
     """Generate the optimal economic variogram (target CVT input speed over speed and throttle)."""
     from benchkit.io.atomic import atomic_write_text
+    from benchkit.maps.artefact import load_lookups
+    from benchkit.sim.build import build_driveline
 
     try:
-        art, look = _lookups(processed, campaign, version, "piecewise")
-        dl = _driveline(preset, vehicle, look["mean"].torque_loss_nm, None)
+        art, look = load_lookups(processed, campaign, version, "piecewise")
+        dl = build_driveline(preset, vehicle, look["mean"].torque_loss_nm, None)
     except (InputError, ValueError) as exc:
         fail(exc)
     df = dl.schedule.to_frame()

@@ -54,15 +54,9 @@ def can_compile(model: Driveline) -> bool:
 
 def cycle_inputs(cycle: Cycle, mode: str, dt_s: float) -> tuple:
     """The cycle as the kernel's tuple: dt, v_ref, v_ahead, a_ref [m/s, m/s²], grade, band lo, hi [km/h]."""
-    p = get_driver(mode)
-    n = int(round(cycle.duration_s / dt_s)) + 1
-    t_axis = np.arange(n) * dt_s
-    v_ref = np.interp(t_axis, cycle.time_s, cycle.speed_kmh) / 3.6
-    v_ahead = np.interp(t_axis + p.look_ahead_s, cycle.time_s, cycle.speed_kmh) / 3.6
-    a_ref = np.gradient(v_ref, dt_s)
-    grade = np.interp(t_axis, cycle.time_s, cycle.grade)
-    from benchkit.sim.loop import tolerance_band
+    from benchkit.sim.loop import reference_arrays, tolerance_band
 
+    _, v_ref, v_ahead, a_ref, grade = reference_arrays(cycle, get_driver(mode).look_ahead_s, dt_s)
     lo, hi = tolerance_band(v_ref * 3.6, dt_s)
     return (float(dt_s), v_ref, v_ahead, a_ref, grade, np.ascontiguousarray(lo), np.ascontiguousarray(hi))
 

@@ -58,14 +58,28 @@ class SimResult:
     @property
     def audit_residual(self) -> float:
         """Engine work minus where it went, as a share of the positive engine work [-]."""
-        a = self.audit
-        out = sum(a[k] for k in AUDIT[2:])
-        return (a["engine_work_j"] - out) / max(a["engine_work_positive_j"], 1.0)
+        return audit_residual(self.audit)
 
     def summary(self) -> dict:
         return {"condition": self.condition, "mode": self.mode, "l_per_100km": self.l_per_100km,
                 "fuel_l": self.fuel_l, "distance_km": self.distance_km, "phases_l_per_100km": self.phases,
                 "trace": self.trace, "energy_audit_j": self.audit, "audit_residual": self.audit_residual}
+
+
+def audit_residual(a: dict) -> float:
+    """Engine work minus where it went (``AUDIT[2:]``), as a share of the positive engine work [-]."""
+    out = sum(a[k] for k in AUDIT[2:])
+    return (a["engine_work_j"] - out) / max(a["engine_work_positive_j"], 1.0)
+
+
+def reference_arrays(cycle: Cycle, look_ahead_s: float, dt_s: float):
+    """The cycle on the time grid: time [s], target speed now and ``look_ahead_s`` ahead [m/s],
+    target acceleration [m/s²] and grade [-], one value per step."""
+    n = int(round(cycle.duration_s / dt_s)) + 1
+    t_axis = np.arange(n) * dt_s
+    v_ref = np.interp(t_axis, cycle.time_s, cycle.speed_kmh) / 3.6
+    v_ahead = np.interp(t_axis + look_ahead_s, cycle.time_s, cycle.speed_kmh) / 3.6
+    return t_axis, v_ref, v_ahead, np.gradient(v_ref, dt_s), np.interp(t_axis, cycle.time_s, cycle.grade)
 
 
 def tolerance_band(v_ref_kmh: np.ndarray, dt: float, tol_kmh: float = 2.0, tol_s: float = 1.0):
@@ -109,7 +123,6 @@ def simulate(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float =
     from benchkit.sim import compiled
 
     if implementation == "auto" and compiled.can_compile(model):
-        get_driver(mode)  # an unknown mode: the driver's error
         out, rec, _ = compiled.run_compiled(model, cycle, mode, dt_s, compiled.base_parameters(model),
                                             compiled.stacked_tables(model.cvt_loss), record=True)
         series = pd.DataFrame(rec, columns=list(SERIES))
@@ -171,14 +184,8 @@ def simulate_python(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: 
     eng, tc = m.engine, m.torque_converter
     oil_c = m.oil.initial_c if m.oil is not None else math.nan
     drv = Driver(get_driver(mode))
-    look = drv.params.look_ahead_s
-    t_end = cycle.duration_s
-    n = int(round(t_end / dt_s)) + 1
-    t_axis = np.arange(n) * dt_s
-    v_ref_all = np.interp(t_axis, cycle.time_s, cycle.speed_kmh) / 3.6
-    v_ahead_all = np.interp(t_axis + look, cycle.time_s, cycle.speed_kmh) / 3.6
-    a_ref_all = np.gradient(v_ref_all, dt_s)
-    grade_all = np.interp(t_axis, cycle.time_s, cycle.grade)
+    t_axis, v_ref_all, v_ahead_all, a_ref_all, grade_all = reference_arrays(cycle, drv.params.look_ahead_s, dt_s)
+    n = len(t_axis)
     r, i0, mass = m.wheel_radius_m, m.final_drive_ratio, m.mass_kg
     m_out = m.mass_kg + m.m_rot_out_kg
     jb, jp = m.j_engine_kgm2, m.j_cvt_input_kgm2
