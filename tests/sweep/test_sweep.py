@@ -150,9 +150,11 @@ def test_one_failing_variant_in_a_batch_fails_alone(processed, reference, tmp_pa
     from benchkit.sim.cycles import read_cycle_csv
 
     ok = reference.table[(reference.table["error"] == "") & (reference.table["engine_scale"] == 1.0)].iloc[0]
-    good = (ok["variant_key"], {"final_drive_ratio": ok["final_drive_ratio"], "map_bound": ok["map_bound"]})
+    from benchkit.sim.batch import BATCH_PARAMETERS
+
+    good = (ok["variant_key"], {k: ok[k] for k in BATCH_PARAMETERS})
     # bypass the pre-flight check: the batch itself raises, then each variant runs alone
-    bad = ("k-bad", {"ratio_min": 2.0, "ratio_max": 1.0})
+    bad = ("k-bad", {**good[1], "ratio_min": 2.0, "ratio_max": 1.0})
     rows = run_chunk(ChunkTask(base, 1.0, None, read_cycle_csv(tmp_path / "ece15.csv"), "driver", 0.1, (good, bad)))
     assert rows[1]["error"] == "ValueError: variant 0: ratio_min 2 must be below ratio_max 1"
     assert rows[0]["error"] == "" and rows[0]["l_per_100km"] == ok["l_per_100km"]

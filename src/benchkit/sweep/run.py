@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.backends.base import Backend
+from benchkit.sim.batch import BATCH_PARAMETERS
 from benchkit.sim.cycles import get_cycle
 from benchkit.sweep.base import SweepBase, build_base
 from benchkit.sweep.design import design_variants
@@ -36,7 +37,6 @@ MAX_CHUNK = 64
 #: finished rows are written to the store at most this often (and when the run ends or is
 #: interrupted): one atomic Parquet file per write, so a sweep of small tasks is not slowed by them [s]
 SAVE_EVERY_S = 2.0
-GROUP_PARAMETERS = tuple(n for n, p in PARAMETERS.items() if p.kind == "group")
 
 
 @dataclass
@@ -106,8 +106,7 @@ def make_tasks(spec: SweepSpec, base: SweepBase, todo: pd.DataFrame, workers: in
     for (cycle, scale, sched), grp in todo.groupby(["cycle", "engine_scale", "schedule"], sort=False):
         size = _chunk_size(spec, len(grp), workers)
         sched_arg = sched if "schedule" in grp["_params"].iloc[0] else None
-        batch = [(key, {k: v for k, v in params.items() if k not in GROUP_PARAMETERS})
-                 for key, params in zip(grp["variant_key"], grp["_params"])]
+        batch = [(r["variant_key"], {k: r[k] for k in BATCH_PARAMETERS}) for r in grp.to_dict("records")]
         for i in range(0, len(batch), size):
             tasks.append(ChunkTask(base=base, engine_scale=float(scale), schedule=sched_arg, cycle=grp["_cycle"].iloc[0],
                                    mode=spec.run.mode, dt_s=spec.run.dt_s, variants=tuple(batch[i:i + size])))

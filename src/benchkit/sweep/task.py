@@ -17,7 +17,6 @@ from benchkit.sim.batch import BATCH_COLUMNS, BATCH_PARAMETERS, simulate_batch
 from benchkit.sim.cycles import Cycle
 from benchkit.sim.model import Driveline
 from benchkit.sweep.base import SweepBase
-from benchkit.sweep.parameters import MAP_BOUNDS
 
 #: results of a variant (the simulator's batch columns without the parameters), then its error
 RESULT_COLUMNS = tuple(c for c in BATCH_COLUMNS if c not in BATCH_PARAMETERS)
@@ -27,8 +26,8 @@ RESULT_COLUMNS = tuple(c for c in BATCH_COLUMNS if c not in BATCH_PARAMETERS)
 class ChunkTask:
     """Variants that share a driveline group (engine scale, schedule) and a cycle.
 
-    ``variants`` holds ``(variant_key, batch_params)`` pairs; ``batch_params`` maps names of
-    :data:`benchkit.sim.batch.BATCH_PARAMETERS` (or ``map_bound``) to values.
+    ``variants`` holds ``(variant_key, batch_params)`` pairs; ``batch_params`` maps every name
+    of :data:`benchkit.sim.batch.BATCH_PARAMETERS` to the variant's effective value.
     """
 
     base: SweepBase
@@ -65,33 +64,8 @@ def group_driveline(base: SweepBase, engine_scale: float, schedule: str | None) 
     return dl
 
 
-def _batch_kwargs(variants: list[dict]) -> dict:
-    kw = {}
-    for name in BATCH_PARAMETERS:
-        if any(name in v or (name == "loss_blend" and "map_bound" in v) for v in variants):
-            vals = []
-            for v in variants:
-                if name == "loss_blend" and "map_bound" in v:
-                    vals.append(MAP_BOUNDS[v["map_bound"]])
-                else:
-                    vals.append(v.get(name, np.nan))
-            arr = np.array(vals, float)
-            if np.isnan(arr).any():  # not every variant sets it: the base's value
-                default = BATCH_PARAMETERS[name]
-                arr = np.where(np.isnan(arr), np.nan if default is None else default, arr)
-            kw[name] = arr
-    return kw
-
-
-def _fill_base(kw: dict, dl: Driveline) -> dict:
-    for name, arr in kw.items():
-        if np.isnan(arr).any():
-            kw[name] = np.where(np.isnan(arr), getattr(dl, name), arr)
-    return kw
-
-
 def _simulate(dl: Driveline, task: ChunkTask, variants: list[dict]):
-    kw = _fill_base(_batch_kwargs(variants), dl)
+    kw = {name: np.array([v[name] for v in variants], dtype=float) for name in BATCH_PARAMETERS}
     return simulate_batch(dl, task.cycle, task.mode, lower_loss=task.base.lower_loss,
                           upper_loss=task.base.upper_loss, dt_s=task.dt_s, **kw)
 
