@@ -40,6 +40,21 @@ def paper_campaign(rig_root) -> Path:
 
 
 @pytest.fixture(scope="session")
+def processed(paper_campaign, tmp_path_factory) -> Path:
+    """The sample campaign reduced and mapped once per session, by the commands; the forecast,
+    fleet and sweep tests read its map artefact (and write their outputs elsewhere)."""
+    from typer.testing import CliRunner
+
+    from benchkit.cli import app
+
+    root = tmp_path_factory.mktemp("sample") / "processed"
+    for args in (["reduce", str(paper_campaign), "--out", str(root)], ["maps", "build", str(root)]):
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 0, r.output
+    return root
+
+
+@pytest.fixture(scope="session")
 def subaru_campaign(rig_root) -> Path:
     cfg = RigConfig.for_truth("subaru")
     return Path(write_campaign(cfg, rig_root / cfg.campaign)["path"])

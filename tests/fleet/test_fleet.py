@@ -95,13 +95,6 @@ def test_hybrid_like_cars_are_left_out_with_a_reason():
     assert a.summary["cars"] == 29 and "hybrid" in a.summary["left_out"][0]["excluded_reason"]
 
 
-@pytest.fixture(scope="module")
-def processed(paper_campaign, tmp_path_factory):
-    root = tmp_path_factory.mktemp("fleet") / "processed"
-    runner = CliRunner()
-    for args in (["reduce", str(paper_campaign), "--out", str(root)], ["maps", "build", str(root)]):
-        assert runner.invoke(app, args).exit_code == 0
-    return root
 
 
 def test_fleet_command_on_real_cars(processed, tmp_path):

@@ -13,13 +13,6 @@ from benchkit.cli import app
 runner = CliRunner()
 
 
-@pytest.fixture(scope="module")
-def processed(paper_campaign, tmp_path_factory):
-    root = tmp_path_factory.mktemp("fc") / "processed"
-    for args in (["reduce", str(paper_campaign), "--out", str(root)], ["maps", "build", str(root)]):
-        r = runner.invoke(app, args)
-        assert r.exit_code == 0, r.output
-    return root
 
 
 def test_forecast_writes_results(processed, tmp_path):

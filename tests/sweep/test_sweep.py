@@ -24,13 +24,6 @@ from benchkit.sweep.task import ChunkTask, run_chunk
 runner = CliRunner()
 
 
-@pytest.fixture(scope="module")
-def processed(paper_campaign, tmp_path_factory):
-    root = tmp_path_factory.mktemp("sweep") / "processed"
-    for args in (["reduce", str(paper_campaign), "--out", str(root)], ["maps", "build", str(root)]):
-        r = runner.invoke(app, args)
-        assert r.exit_code == 0, r.output
-    return root
 
 
 #: one ECE-15 elementary urban cycle (195 s): idle, three accelerations, TCC lock and unlock;
