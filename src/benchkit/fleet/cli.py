@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
-from benchkit.cli_output import emit_json, err, fail
+from benchkit.cli_output import emit_json, err, fail, progress_bar
 from benchkit.io.errors import InputError
 
 
@@ -35,6 +35,7 @@ def fleet_cmd(
 
     from benchkit.fleet.analysis import ATTRIBUTES, analyse
     from benchkit.fleet.plots import plot_fleet
+    from benchkit.fleet.run import run_fleet
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
     from benchkit.io.fleet import read_fleet
     from benchkit.maps.artefact import find_artefact, list_versions, maps_dir
@@ -51,8 +52,9 @@ def fleet_cmd(
         err(f"left out: {r['reason']}")
     if ft.rows.empty:
         fail(InputError(table, "no usable rows"))
-    with open_backend(backend, workers, scheduler) as be:
-        res = pd.DataFrame(_run(ft.rows.to_dict("records"), MapLookup(art.maps, "piecewise"), be, sys.stderr.isatty()))
+    with open_backend(backend, workers, scheduler) as be, progress_bar("forecasting cars", sys.stderr.isatty()) as on_progress:
+        res = pd.DataFrame(run_fleet(ft.rows.to_dict("records"), MapLookup(art.maps, "piecewise"), be,
+                                     on_progress=on_progress))
     failed = res[res["error"] != ""]
     for _, r in failed.iterrows():
         err(f"car {r['test_vehicle_id']} ({r['make']} {r['model']}) failed: {r['error']}")
@@ -89,15 +91,3 @@ def fleet_cmd(
     if as_json:
         emit_json({**summary, "cars": a.table.to_dict("records"), "cars_scored": s["cars"]})
 
-
-def _run(rows, lookup, be, show: bool):
-    from benchkit.fleet.run import run_fleet
-
-    if not show:
-        return run_fleet(rows, lookup, be)
-    from rich.console import Console
-    from rich.progress import Progress
-
-    with Progress(console=Console(stderr=True), transient=True) as bar:
-        tid = bar.add_task("forecasting cars", total=len(rows))
-        return run_fleet(rows, lookup, be, on_progress=lambda done, total: bar.update(tid, completed=done))

@@ -9,7 +9,7 @@ from typing import Optional
 import typer
 
 from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
-from benchkit.cli_output import emit_json, err, fail
+from benchkit.cli_output import emit_json, err, fail, progress_bar
 from benchkit.io.errors import InputError
 
 
@@ -30,6 +30,7 @@ def sweep_cmd(
 ) -> None:
     """Forecast every variant of SPEC over its cycles; finished variants are reused on a re-run."""
     from benchkit.sweep.base import build_base
+    from benchkit.sweep.run import run_sweep
     from benchkit.sweep.spec import read_spec
     from benchkit.sweep.store import ResultStore
     from benchkit.sweep.write import write_outputs
@@ -44,7 +45,8 @@ def sweep_cmd(
     show = sys.stderr.isatty() if progress is None else progress
     with open_backend(backend, workers, scheduler) as be:
         try:
-            res = _run(spec, base, be, ResultStore(store_dir), show)
+            with progress_bar(f"sweep {spec.name}", show) as on_progress:
+                res = run_sweep(spec, be, ResultStore(store_dir), base=base, on_progress=on_progress)
         except KeyboardInterrupt:
             fail(f"interrupted; finished variants are kept in {store_dir}: run the same command again to resume", 130)
         except InputError as exc:
@@ -61,24 +63,3 @@ def sweep_cmd(
     err(f"  wrote {out}/results.parquet, summary.csv, best.csv, sweep.json" + (", plots/" if plots else ""))
     if as_json:
         emit_json(manifest)
-
-
-def _run(spec, base, be, store, show: bool):
-    from benchkit.sweep.run import run_sweep
-
-    if not show:
-        return run_sweep(spec, be, store, base=base)
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
-        tid = bar.add_task(f"sweep {spec.name}", total=None)
-        return run_sweep(spec, be, store, base=base,
-                         on_progress=lambda done, total: bar.update(tid, completed=done, total=total))
