@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -34,14 +35,9 @@ def _run(tmp_path, lookups, seed: int, **effects):
 
 
 # (effect, size, seed): two sizes or seeds each; sizes chosen so the effect is a few % of fuel
-SPEED_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "known failure, issue 5 open: with three constant-speed training tests the road-load basis absorbs the "
-    "in-band speed dependence, and the bench map resolves the truth's small speed slope too coarsely for the "
-    "interpolated-minus-piecewise covariate to separate it; road_load is named instead"))
 CASES = [("engine_map", 0.04, 1), ("engine_map", 0.08, 2), ("road_load", 0.06, 3), ("road_load", 0.10, 4),
          ("ratio_tracking", 0.10, 5), ("ratio_tracking", 0.18, 6), ("oil_temperature", 8.0, 7),
-         ("oil_temperature", 12.0, 8), pytest.param("speed_interpolation", 40.0, 9, marks=SPEED_XFAIL),
-         pytest.param("speed_interpolation", 60.0, 10, marks=SPEED_XFAIL)]
+         ("oil_temperature", 12.0, 8), ("speed_interpolation", 40.0, 9), ("speed_interpolation", 60.0, 10)]
 
 
 @pytest.mark.parametrize("effect, size, seed", CASES)
@@ -61,9 +57,45 @@ def test_clean_data_names_nothing(seed, tmp_path, lookups):
     assert dg.extended_max_abs_error_pct == dg.baseline_max_abs_error_pct
 
 
-def test_two_effects_larger_first(tmp_path, lookups):
-    dg, _ = _run(tmp_path, lookups, 13, engine_map=0.07, road_load=0.04)
-    assert dg.causes_ranked[:2] == ["engine_map", "road_load"]
+@pytest.mark.parametrize("effects, seed, ranked", [
+    ({"engine_map": 0.07, "road_load": 0.04}, 13, ["engine_map", "road_load"]),
+    # two causes of the same torque residual: each alone fits the tests' means badly, together well
+    ({"road_load": 0.08, "speed_interpolation": 20.0}, 14, ["road_load", "speed_interpolation"]),
+])
+def test_two_effects_larger_first(effects, seed, ranked, tmp_path, lookups):
+    dg, _ = _run(tmp_path, lookups, seed, **effects)
+    assert dg.causes_ranked[:2] == ranked, [(t.cause, t.share_abs_pct, t.selected, t.p_holm) for t in dg.tests]
+    # both named causes' extensions are applied together
+    assert dg.extended_max_abs_error_pct <= 0.5 * dg.baseline_max_abs_error_pct
+
+
+def test_replay_of_the_models_own_run_leaves_no_residual(lookups):
+    """Replaying benchkit's own forward run (the map as the CVT) must give back its engine torque,
+    fuel and ratio: the replay and the simulator are one model. Before the replay looked the map up
+    at the CVT's input torque, the steady-speed torque residual was ~+0.9 N·m (~1.2 % of the input
+    torque); 0.1 N·m is a tenth of that, above the replay's 1 s smoothing of the speed trace."""
+    from benchkit.diagnose.replay import replay
+    from benchkit.io.drum import DrumLog
+    from benchkit.sim.cycles import get_cycle
+    from benchkit.sim.loop import simulate
+    from benchkit.sim.presets import paper_car
+
+    dl = paper_car(lookups[0])
+    for cond, mode, tol_nm in (("const90", "cruise", 0.01), ("hwfet", "driver", 0.2)):
+        r = simulate(dl, get_cycle(cond), mode)
+        s = r.series
+        ch = {k: s[c].to_numpy(float) for k, c in (
+            ("time_s", "time_s"), ("vehicle_speed_kmh", "vehicle_speed_kmh"), ("engine_speed_rpm", "engine_speed_rpm"),
+            ("engine_torque_nm", "engine_torque_nm"), ("throttle_pct", "throttle_pct"), ("cvt_ratio", "ratio"),
+            ("fuel_rate_lph", "fuel_rate_lph"), ("tcc_locked", "tcc_locked"))}
+        ch["oil_temp_c"] = np.full(len(s), 80.0)
+        rp = replay(DrumLog("own.csv", cond, mode, 1, ch, 10.0, 0.0, r.distance_km, r.fuel_l, ""), dl, lookups[1])
+        assert len(rp) > 1000
+        # transients (the driver easing off) leave single samples off; their mean is what the
+        # cause tests see. hwfet: 0.12 N·m (of ~70 N·m) from the smoothing at transitions
+        assert abs(rp["torque_residual_nm"].mean()) < tol_nm, (cond, rp["torque_residual_nm"].mean())
+        assert np.abs(rp["fuel_residual_rel"]).max() < 1e-9  # same fuel map at the same point
+        assert np.median(np.abs(rp["ratio_residual_log"])) < 1e-3
 
 
 def test_command_writes_the_contract_json(tmp_path, paper_campaign):

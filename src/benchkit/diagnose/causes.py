@@ -4,23 +4,40 @@ The replayed samples are a time series, so every regression uses heteroskedastic
 autocorrelation-consistent (Newey-West) standard errors. The five candidates of the contract:
 
 ``road_load``, ``oil_temperature``, ``speed_interpolation``
-    one joint regression of the engine-torque residual on the road-load basis referred to the
-    engine (gear, gear u, gear u²), the map's loss times (oil - 80 °C), and the difference
-    between the interpolated and the piecewise lookup; Wald tests on each block;
+    the engine-torque residual, on a road-load error referred to the engine (gear x (1, u²):
+    rolling and aerodynamic terms; F1 is kept as given, since a third term lets a few test
+    speeds be fitted whatever the cause), on the map's loss times (oil - 80 °C), and on the
+    difference between the interpolated and the piecewise lookup. These three compete for one
+    residual, and a joint fit on a few constant-speed tests cannot tell them apart (the oil runs
+    warmer at higher speed, as a road-load error grows with speed). Two filters do:
+
+    1. within the tests: a cause is eligible only if its covariates explain how the residual
+       moves *inside* the tests (each test's mean removed; HAC Wald p < ALPHA);
+    2. across the tests: of the eligible causes, the subset (2^3 at most) whose joint fit best
+       predicts the torque residual of training tests it was not fitted to (leave one test
+       out, squared error weighted by the fuel map's slope) is selected; none, if fitting
+       nothing predicts best.
+
+    Each cause's Wald test and effect come from the joint fit of the selected subset (an
+    unselected one: that subset plus itself);
 ``engine_map``
     the relative fuel residual on (1, T_e / T_top);
 ``ratio_tracking``
     the log ratio residual on (1, u).
 
 Each candidate's share of the fuel error is what its fitted part costs in fuel (torque residuals
-through the fuel map's slope), summed over the samples, over the measured fuel. p-values are
-Holm-corrected over the five; a cause is named only if it is significant (adjusted p < ALPHA)
-and material (|share| >= MIN_SHARE_PCT of fuel): ``none`` otherwise, so noise names nothing.
+through the fuel map's slope), summed over the samples, over the measured fuel: ``share_pct``
+signed over all training tests, ``share_abs_pct`` with each test's part counted by its size (an
+effect that raises one condition's fuel and lowers another's is an error in both). p-values are
+Holm-corrected over the five; a cause is named only if it is significant (adjusted p < ALPHA),
+material (``share_abs_pct`` >= MIN_SHARE_PCT of fuel) and, for the torque causes, selected:
+``none`` otherwise, so noise names nothing.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from itertools import combinations
 
 import numpy as np
 import pandas as pd
@@ -30,6 +47,7 @@ from statsmodels.stats.multitest import multipletests
 
 ALPHA = 0.01
 MIN_SHARE_PCT = 1.0
+MIN_WITHIN = 1e-6  # within-test variation below this share of a covariate's norm is round-off
 CAUSES = ("oil_temperature", "ratio_tracking", "speed_interpolation", "engine_map", "road_load")
 
 
@@ -41,6 +59,10 @@ class CauseTest:
     p_holm: float
     share_pct: float  # share of the measured fuel the cause's fitted part accounts for (+: the car burns more)
     effect: dict
+    share_abs_pct: float = 0.0  # each training test's part by its size [% of fuel]
+    cv_skill: float | None = None  # torque causes: leave-one-test-out gain of adding it (1 - SSE ratio)
+    p_within: float | None = None  # torque causes: p of its covariates within the tests (means removed)
+    selected: bool = True  # torque causes: in the selected subset; the others always True
     significant: bool = False
     material: bool = False
 
@@ -52,15 +74,20 @@ def _hac_lags(n: int) -> int:
     return int(max(10, min(200, 4 * (n / 100.0) ** (2 / 9) * 10)))
 
 
-def _independent(x: np.ndarray, min_unexplained: float = 0.01) -> list[int]:
+def _independent(x: np.ndarray, min_unexplained: float = 0.01, ref_norm: np.ndarray | None = None) -> list[int]:
     """Columns of ``x`` with at least ``min_unexplained`` of their norm not explained by the columns
     before them: a training set without variation in a covariate (one constant-speed test, the
-    speed only varying by noise) cannot inform it, and its test would rest on noise."""
+    speed only varying by noise) cannot inform it, and its test would rest on noise.
+
+    ``ref_norm`` (per column) is the scale a column is judged against when ``x`` has been
+    transformed (test means removed): a column whose remaining norm is below ``MIN_WITHIN`` of
+    it has no variation left to speak of (round-off of a constant) and is dropped.
+    """
     keep: list[int] = []
     for k in range(x.shape[1]):
         col = x[:, k]
         norm = float(np.linalg.norm(col))
-        if norm == 0.0:
+        if norm == 0.0 or (ref_norm is not None and norm < MIN_WITHIN * float(ref_norm[k])):
             continue
         if keep:
             coef, *_ = np.linalg.lstsq(x[:, keep], col, rcond=None)
@@ -73,8 +100,8 @@ def _independent(x: np.ndarray, min_unexplained: float = 0.01) -> list[int]:
 class _Fit:
     """OLS with HAC errors on the independent columns; dropped columns have coefficient 0."""
 
-    def __init__(self, y: np.ndarray, x: np.ndarray, lags: int):
-        self.keep = _independent(x)
+    def __init__(self, y: np.ndarray, x: np.ndarray, lags: int, ref_norm: np.ndarray | None = None):
+        self.keep = _independent(x, ref_norm=ref_norm)
         self.params = np.zeros(x.shape[1])
         self.fit = sm.OLS(y, x[:, self.keep]).fit(cov_type="HAC", cov_kwds={"maxlags": lags}) if self.keep else None
         if self.fit is not None:
@@ -95,54 +122,119 @@ class _Fit:
         return float(stats.chi2.sf(w, rank))
 
 
+TORQUE_COLUMNS = {"road_load": [0, 1], "oil_temperature": [2], "speed_interpolation": [3]}
+TORQUE_STATISTICS = {"road_load": "Wald, torque residual on gear x (1, u^2)",
+                     "oil_temperature": "t, torque residual on map loss x (oil - 80 C)",
+                     "speed_interpolation": "t, torque residual on (interpolated - piecewise loss)"}
+
+
+def _torque_effect(cause: str, b: np.ndarray) -> dict:
+    if cause == "road_load":
+        return {"df0_n": b[0], "df1_n_per_kmh": 0.0, "df2_n_per_kmh2": b[1]}
+    if cause == "oil_temperature":
+        return {"loss_change_per_k": b[2]}
+    return {"weight": b[3]}
+
+
+def _cv_sse(y: np.ndarray, x: np.ndarray, w: np.ndarray, groups: np.ndarray, cols: list[int]) -> float:
+    """Leave-one-test-out squared error of ``y`` predicted from ``x[:, cols]``, weighted by ``w``
+    (fuel per N·m); with one test only, the in-sample error."""
+    labels = np.unique(groups)
+    if not cols:
+        return float(np.sum((w * y) ** 2))
+    sse = 0.0
+    for g in labels:
+        out = groups == g
+        fit_on = ~out if len(labels) > 1 else out
+        xc = x[fit_on][:, cols]
+        keep = _independent(xc)
+        pred = np.zeros(int(out.sum()))
+        if keep:
+            b, *_ = np.linalg.lstsq(xc[:, keep], y[fit_on], rcond=None)
+            pred = x[out][:, cols][:, keep] @ b
+        sse += float(np.sum((w[out] * (y[out] - pred)) ** 2))
+    return sse
+
+
+def _per_test_share(part_lph: np.ndarray, groups: np.ndarray, fuel_total: float) -> tuple[float, float]:
+    """(signed, per-test absolute) share [% of fuel] of a fitted fuel part."""
+    per = pd.Series(part_lph).groupby(groups).sum()
+    return 100.0 * float(per.sum()) / fuel_total, 100.0 * float(per.abs().sum()) / fuel_total
+
+
+def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTest]:
+    u, g = s["speed_kmh"].to_numpy(), s["gear_m"].to_numpy()
+    x = np.column_stack([g, g * u * u, s["map_loss_nm"] * (s["oil_temp_c"] - 80.0), s["interp_minus_piecewise_nm"]])
+    y = s["torque_residual_nm"].to_numpy()
+    w = s["dfuel_dtorque_lph_per_nm"].to_numpy()
+    groups = s["test"].to_numpy()
+
+    def cols_of(causes: list[str]) -> list[int]:
+        return sorted(k for c in causes for k in TORQUE_COLUMNS[c])
+
+    # within-test evidence: the cause's covariates must explain how the residual moves inside the
+    # tests (test means removed), not only how the tests' means differ, which few tests cannot
+    # attribute (the oil runs warmer at higher speed, like a road-load error grows with speed)
+    y_in = y - pd.Series(y).groupby(groups).transform("mean").to_numpy()
+    x_in = x - pd.DataFrame(x).groupby(groups).transform("mean").to_numpy()
+    x_norm = np.linalg.norm(x, axis=0)
+    p_within = {c: _Fit(y_in, x_in[:, TORQUE_COLUMNS[c]], lags, x_norm[TORQUE_COLUMNS[c]]).wald_p(
+        list(range(len(TORQUE_COLUMNS[c])))) for c in TORQUE_COLUMNS}
+    eligible = [c for c in TORQUE_COLUMNS if p_within[c] < ALPHA]
+    # best subset (2^3 at most) by leave-one-test-out error: causes can need each other (a road-
+    # load error and an in-band speed effect each fit the tests' means badly alone), which a
+    # forward selection one cause at a time would miss
+    subsets = [list(c) for k in range(len(eligible) + 1) for c in combinations(eligible, k)]
+    sse = [_cv_sse(y, x, w, groups, cols_of(sub)) for sub in subsets]
+    selected = subsets[int(np.argmin(sse))]  # ties go to the smaller subset (listed first)
+    out = []
+    for c in TORQUE_COLUMNS:
+        # a selected cause is judged in the model of the selected causes; the others in that
+        # model plus themselves
+        model = selected if c in selected else selected + [c]
+        cols = cols_of(model)
+        fit = _Fit(y, x[:, cols], lags)
+        b = np.zeros(x.shape[1])
+        b[cols] = fit.params
+        mine = TORQUE_COLUMNS[c]
+        share, share_abs = _per_test_share(w * (x[:, mine] @ b[mine]), groups, fuel_total)
+        skill = 1.0 - _cv_sse(y, x, w, groups, cols) / _cv_sse(y, x, w, groups, cols_of([m for m in model if m != c]))
+        out.append(CauseTest(c, TORQUE_STATISTICS[c], fit.wald_p([cols.index(k) for k in mine]), 1.0, share,
+                             _torque_effect(c, b), share_abs_pct=share_abs, cv_skill=float(skill),
+                             p_within=float(p_within[c]), selected=c in selected))
+    return out
+
+
 def test_causes(s: pd.DataFrame, torque_top_nm: float) -> list[CauseTest]:
     """The five tests on the replayed samples ``s`` (see module docstring)."""
     lags = _hac_lags(len(s))
     fuel_total = float(s["fuel_rate_lph"].sum())
-    u, g = s["speed_kmh"].to_numpy(), s["gear_m"].to_numpy()
-    x_t = np.column_stack([g, g * u, g * u * u, s["map_loss_nm"] * (s["oil_temp_c"] - 80.0),
-                           s["interp_minus_piecewise_nm"]])
-    fit_t = _Fit(s["torque_residual_nm"].to_numpy(), x_t, lags)
-    dfdt = s["dfuel_dtorque_lph_per_nm"].to_numpy()
-
-    def share_t(cols: list[int]) -> float:
-        part = x_t[:, cols] @ fit_t.params[cols]
-        return 100.0 * float(np.sum(dfdt * part)) / fuel_total
-
-    out = [
-        CauseTest("road_load", "Wald, torque residual on gear x (1, u, u^2)", fit_t.wald_p([0, 1, 2]), 1.0,
-                  share_t([0, 1, 2]), {"df0_n": fit_t.params[0], "df1_n_per_kmh": fit_t.params[1],
-                                       "df2_n_per_kmh2": fit_t.params[2]}),
-        CauseTest("oil_temperature", "t, torque residual on map loss x (oil - 80 C)", fit_t.wald_p([3]), 1.0,
-                  share_t([3]), {"loss_change_per_k": fit_t.params[3]}),
-        CauseTest("speed_interpolation", "t, torque residual on (interpolated - piecewise loss)", fit_t.wald_p([4]),
-                  1.0, share_t([4]), {"weight": fit_t.params[4]}),
-    ]
+    groups = s["test"].to_numpy()
+    u = s["speed_kmh"].to_numpy()
+    out = _torque_tests(s, lags, fuel_total)
     load = s["engine_torque_nm"].to_numpy() / torque_top_nm
     x_f = sm.add_constant(load)
     fit_f = _Fit(s["fuel_residual_rel"].to_numpy(), x_f, lags)
-    share_f = 100.0 * float(np.sum(s["fuel_model_lph"].to_numpy() * (x_f @ fit_f.params))) / fuel_total
+    share_f, share_f_abs = _per_test_share(s["fuel_model_lph"].to_numpy() * (x_f @ fit_f.params), groups, fuel_total)
     out.append(CauseTest("engine_map", "Wald, relative fuel residual on (1, load)", fit_f.wald_p([0, 1]), 1.0,
-                         share_f, {"bias": fit_f.params[0], "bias_per_load": fit_f.params[1]}))
+                         share_f, {"bias": fit_f.params[0], "bias_per_load": fit_f.params[1]},
+                         share_abs_pct=share_f_abs))
     x_r = sm.add_constant(u)
     fit_r = _Fit(s["ratio_residual_log"].to_numpy(), x_r, lags)
+    share_r, share_r_abs = _per_test_share((s["fuel_model_lph"] - s["fuel_at_model_ratio_lph"]).to_numpy(), groups,
+                                           fuel_total)
     out.append(CauseTest("ratio_tracking", "Wald, log ratio residual on (1, u)", fit_r.wald_p([0, 1]), 1.0,
-                         _ratio_share(s, fuel_total), {"log_ratio_bias": fit_r.params[0],
-                                                        "log_ratio_per_kmh": fit_r.params[1]}))
+                         share_r, {"log_ratio_bias": fit_r.params[0], "log_ratio_per_kmh": fit_r.params[1]},
+                         share_abs_pct=share_r_abs))
     adj = multipletests([c.p for c in out], method="holm")[1]
     for c, a in zip(out, adj):
         c.p_holm = float(a)
         c.significant = bool(a < ALPHA)
-        c.material = bool(abs(c.share_pct) >= MIN_SHARE_PCT)
+        c.material = bool(c.share_abs_pct >= MIN_SHARE_PCT)
         c.effect = {k: float(v) for k, v in c.effect.items()}
     return out
 
 
-def _ratio_share(s: pd.DataFrame, fuel_total: float) -> float:
-    """Fuel the measured ratio costs against the schedule's at the same engine power (fuel map)."""
-    return 100.0 * float(np.sum(s["fuel_model_lph"] - s["fuel_at_model_ratio_lph"])) / fuel_total
-
-
 def name_cause(tests: list[CauseTest]) -> list[CauseTest]:
     """The named causes, largest share first (empty: ``none``)."""
-    return sorted((c for c in tests if c.significant and c.material), key=lambda c: -abs(c.share_pct))
+    return sorted((c for c in tests if c.significant and c.material and c.selected), key=lambda c: -c.share_abs_pct)

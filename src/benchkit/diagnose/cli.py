@@ -47,10 +47,10 @@ def diagnose_cmd(
         from benchkit.diagnose.store import save_extension
         from benchkit.maps.inputs import raw_tree_sha256
 
-        top = next(t for t in dg.tests if t.cause == dg.cause)
+        named = [next(t for t in dg.tests if t.cause == c) for c in dg.causes_ranked]
         path, written = save_extension(dest / "extensions", {
-            "cause": dg.cause, "extension": dg.cause, "parameters": top.effect, "description": dg.extension,
-            "cause_test": top.to_dict(), "training_tests": [c["file"] for c in dg.conditions if not c["held_out"]],
+            "cause": dg.cause, "extension": dg.cause, "parameters": named[0].effect, "description": dg.extension,
+            "cause_test": named[0].to_dict(), "extensions": [{"cause": t.cause, "parameters": t.effect} for t in named], "training_tests": [c["file"] for c in dg.conditions if not c["held_out"]],
             "held_out_tests": [c["file"] for c in dg.conditions if c["held_out"]],
             "provenance": {"drum_folder": str(folder), "drum_sha256": raw_tree_sha256(folder),
                            "map": result["map"], "benchkit_version": __version__}})
@@ -67,8 +67,9 @@ def diagnose_cmd(
     err("fuel error on the training tests, by cause [% of fuel]: "
         + ", ".join(f"{k} {v:+.2f}" for k, v in dg.attribution_pct.items()))
     for t in dg.tests:
-        err(f"  {t.cause:<20} Holm p = {t.p_holm:<9.2g} share {t.share_pct:+6.2f} %  "
-            f"{'significant' if t.significant else ''} {'material' if t.material else ''}")
+        sel = "" if t.selected else "not selected"
+        err(f"  {t.cause:<20} Holm p = {t.p_holm:<9.2g} share {t.share_pct:+6.2f} % (per test {t.share_abs_pct:5.2f} %)  "
+            f"{'significant' if t.significant else ''} {'material' if t.material else ''} {sel}")
     err(f"cause: {dg.cause}" + (f" (then {', '.join(dg.causes_ranked[1:])})" if len(dg.causes_ranked) > 1 else ""))
     err(f"evidence: {dg.evidence}")
     if dg.extension:

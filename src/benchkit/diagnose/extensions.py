@@ -2,7 +2,9 @@
 
 Each extension turns the fitted effect of its cause test (``causes.test_causes`` on the training
 tests' samples only) into a changed driveline; ``for_test`` also receives the drum log, for the
-initial conditions a forecast of that test needs (the oil temperature at its start).
+initial conditions a forecast of that test needs (the oil temperature at its start). When more
+than one cause is named, :func:`extend` applies all of them (a CVT-loss extension wraps the
+loss the ones before it left, so the oil-temperature law is applied last).
 """
 
 from __future__ import annotations
@@ -84,3 +86,16 @@ def _interp(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
         return np.maximum(a + w * (ip(ratio, n, t) - a), 0.0)
 
     return replace(dl, cvt_loss=loss)
+
+
+#: the order :func:`extend` applies extensions in: the oil-temperature law scales whatever loss
+#: function the driveline has by then, so it comes after the in-band speed dependence
+APPLY_ORDER = ("road_load", "engine_map", "ratio_tracking", "speed_interpolation", "oil_temperature")
+
+
+def extend(dl: Driveline, named: list, log: DrumLog, ctx: dict) -> Driveline:
+    """``dl`` with the extension of every cause test in ``named`` (objects with ``cause`` and
+    ``effect``) applied, for a forecast of the test ``log``."""
+    for c in sorted(named, key=lambda c: APPLY_ORDER.index(c.cause)):
+        dl = EXTENSIONS[c.cause].for_test(dl, c.effect, log, ctx)
+    return dl

@@ -53,8 +53,14 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     f_road = np.array([dl.road.force(x) for x in v])
     f_wheel = f_road + m_eff * a + j * ratio * i0 * i0 * v * didt / (r * r)
     t_shaft = f_wheel * r / (ratio * i0)
-    loss_pw = np.asarray(dl.cvt_loss(ratio, n_e, t_shaft), dtype=float)
-    loss_int = np.asarray(loss_interp(ratio, n_e, t_shaft), dtype=float)
+    # the map is indexed by the CVT's *input* torque (Eq. 43), which carries its own loss:
+    # T_in = T_shaft + L(i, n, T_in), solved by fixed-point iteration (|dL/dT| < 0.2, so three
+    # rounds leave well under 0.01 N·m); the loss at T_shaft would understate it by ~dL/dT · L
+    t_in = t_shaft.copy()
+    for _ in range(4):
+        t_in = t_shaft + np.asarray(dl.cvt_loss(ratio, n_e, t_in), dtype=float)
+    loss_pw = t_in - t_shaft
+    loss_int = np.asarray(loss_interp(ratio, n_e, t_in), dtype=float)
     acc = np.interp(n_e, [x for x, _ in eng.accessory], [y for _, y in eng.accessory])
     t_model = t_shaft + loss_pw + acc
     zf = np.asarray(eng.fuel_g_per_s)
@@ -75,7 +81,7 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     df = pd.DataFrame({
         "time_s": t, "speed_kmh": v * 3.6, "ratio": ratio, "engine_speed_rpm": n_e, "engine_torque_nm": t_e,
         "oil_temp_c": ch["oil_temp_c"], "fuel_rate_lph": ch["fuel_rate_lph"], "pedal_pct": pedal,
-        "cvt_input_torque_nm": t_shaft, "map_loss_nm": loss_pw, "interp_minus_piecewise_nm": loss_int - loss_pw,
+        "cvt_input_torque_nm": t_in, "map_loss_nm": loss_pw, "interp_minus_piecewise_nm": loss_int - loss_pw,
         "torque_model_nm": t_model, "torque_residual_nm": t_e - t_model,
         "gear_m": r / (ratio * i0),  # wheel force [N] -> torque at the engine [N·m]
         "fuel_model_lph": fuel_model_gps * to_lph, "fuel_residual_rel": ch["fuel_rate_lph"] / (fuel_model_gps * to_lph) - 1.0,

@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchkit.diagnose.causes import CAUSES, CauseTest, name_cause, test_causes
-from benchkit.diagnose.extensions import EXTENSIONS
+from benchkit.diagnose.extensions import EXTENSIONS, extend
 from benchkit.diagnose.replay import replay
 from benchkit.io.drum import DrumLog, read_drum_folder
 from benchkit.sim.build import driveline_from_vehicle
@@ -29,7 +29,7 @@ class Diagnosis:
     baseline_max_abs_error_pct: float
     cause: str
     evidence: str
-    extension: str
+    extension: str  # every named cause's extension, applied together, largest cause first
     extended_max_abs_error_pct: float
     tests: list[CauseTest] = field(default_factory=list)
     causes_ranked: list[str] = field(default_factory=list)
@@ -71,13 +71,12 @@ def diagnose(folder: str | Path, lookup_piecewise, lookup_interpolated) -> Diagn
     ext_text, evidence = "", "no candidate is both significant and material"
     if named:
         top = named[0]
-        evidence = (f"{top.statistic}: Holm-adjusted p = {top.p_holm:.2g}, {top.share_pct:+.2f} % of fuel on the "
+        evidence = (f"{top.statistic}: Holm-adjusted p = {top.p_holm:.2g}, {top.share_abs_pct:.2f} % of fuel on the "
                     f"training tests; effect {', '.join(f'{k} = {v:.4g}' for k, v in top.effect.items())}")
-        ext = EXTENSIONS[cause]
-        ext_text = ext.describe(top.effect)
+        ext_text = "; ".join(EXTENSIONS[c.cause].describe(c.effect) for c in named)
         ctx = {"loss_interpolated": lookup_interpolated}
         for t in d.tests:
-            extended[t.file] = simulate(ext.for_test(dl, top.effect, t, ctx), get_cycle(t.condition), t.mode).l_per_100km
+            extended[t.file] = simulate(extend(dl, named, t, ctx), get_cycle(t.condition), t.mode).l_per_100km
     held_files = {t.file for t in held}
     rows = []
     for t in sorted(d.tests, key=lambda t: (t.condition, t.mode, t.repeat)):
@@ -90,7 +89,9 @@ def diagnose(folder: str | Path, lookup_piecewise, lookup_interpolated) -> Diagn
                    for r in rows if r["held_out"])
 
     err_train = sum(t.l_per_100km - baseline[t.file] for t in train) / sum(baseline[t.file] for t in train) * 100.0
-    attribution = {c.cause: c.share_pct for c in tests}
+    # one decomposition: the torque causes of the selected subset's joint fit (an unselected one
+    # has no part in it), the engine map and the ratio schedule; the rest is the driver and noise
+    attribution = {c.cause: c.share_pct if c.selected else 0.0 for c in tests}
     attribution["driver_and_rest"] = err_train - sum(attribution.values())
     return Diagnosis(conditions=rows, baseline_max_abs_error_pct=max_err("forecast_l_per_100km"), cause=cause,
                      evidence=evidence, extension=ext_text, extended_max_abs_error_pct=max_err("extended_l_per_100km"),
