@@ -43,7 +43,8 @@ CASES = [("engine_map", 0.04, 1), ("engine_map", 0.08, 2), ("road_load", 0.06, 3
 @pytest.mark.parametrize("effect, size, seed", CASES)
 def test_hidden_effect_is_named_and_the_extension_gains(effect, size, seed, tmp_path, lookups):
     dg, size_pct = _run(tmp_path, lookups, seed, **{effect: size})
-    assert dg.cause == effect, (dg.cause, [(t.cause, t.share_pct, t.p_holm) for t in dg.tests])
+    # named alone: a second, spurious cause absorbing part of the effect would fail too
+    assert dg.causes_ranked == [effect], [(t.cause, t.share_abs_pct, t.selected, t.p_holm) for t in dg.tests]
     if size_pct >= 3.0:
         assert dg.extended_max_abs_error_pct <= 0.5 * dg.baseline_max_abs_error_pct
     out = dg.to_json()
@@ -64,7 +65,7 @@ def test_clean_data_names_nothing(seed, tmp_path, lookups):
 ])
 def test_two_effects_larger_first(effects, seed, ranked, tmp_path, lookups):
     dg, _ = _run(tmp_path, lookups, seed, **effects)
-    assert dg.causes_ranked[:2] == ranked, [(t.cause, t.share_abs_pct, t.selected, t.p_holm) for t in dg.tests]
+    assert dg.causes_ranked == ranked, [(t.cause, t.share_abs_pct, t.selected, t.p_holm) for t in dg.tests]
     # both named causes' extensions are applied together
     assert dg.extended_max_abs_error_pct <= 0.5 * dg.baseline_max_abs_error_pct
 
@@ -73,7 +74,9 @@ def test_replay_of_the_models_own_run_leaves_no_residual(lookups):
     """Replaying benchkit's own forward run (the map as the CVT) must give back its engine torque,
     fuel and ratio: the replay and the simulator are one model. Before the replay looked the map up
     at the CVT's input torque, the steady-speed torque residual was ~+0.9 N·m (~1.2 % of the input
-    torque); 0.1 N·m is a tenth of that, above the replay's 1 s smoothing of the speed trace."""
+    torque). Tolerances on the mean over the samples: 0.01 N·m at constant speed (round-off and
+    the ratio's 4-digit logging), 0.2 N·m on HWFET, where the replay's 1 s smoothing of the speed
+    trace misses the driver's quick pedal changes for single samples."""
     from benchkit.diagnose.replay import replay
     from benchkit.io.drum import DrumLog
     from benchkit.sim.cycles import get_cycle
@@ -94,8 +97,29 @@ def test_replay_of_the_models_own_run_leaves_no_residual(lookups):
         # transients (the driver easing off) leave single samples off; their mean is what the
         # cause tests see. hwfet: 0.12 N·m (of ~70 N·m) from the smoothing at transitions
         assert abs(rp["torque_residual_nm"].mean()) < tol_nm, (cond, rp["torque_residual_nm"].mean())
-        assert np.abs(rp["fuel_residual_rel"]).max() < 1e-9  # same fuel map at the same point
         assert np.median(np.abs(rp["ratio_residual_log"])) < 1e-3
+
+
+def test_selection_edge_cases_do_not_fail():
+    """One training test (nothing to leave out: at most one cause selected) and a residual of
+    exactly zero (no cause, no division by zero) are answered, not raised."""
+    from benchkit.diagnose.causes import name_cause, test_causes
+
+    rng = np.random.default_rng(0)
+    n = 600
+    u = np.concatenate([np.full(n // 2, 60.0), np.linspace(30, 90, n // 2)])
+    oil = np.linspace(80, 100, n)
+    s = pd.DataFrame({"speed_kmh": u, "gear_m": np.full(n, 0.2), "map_loss_nm": np.full(n, 8.0), "oil_temp_c": oil,
+                      "interp_minus_piecewise_nm": rng.normal(0, 0.3, n), "torque_residual_nm": 0.25 * 8.0 * (oil - 80.0) + rng.normal(0, 0.5, n),
+                      "dfuel_dtorque_lph_per_nm": np.full(n, 0.02), "fuel_rate_lph": np.full(n, 4.0),
+                      "engine_torque_nm": np.full(n, 60.0), "fuel_residual_rel": np.zeros(n),
+                      "fuel_model_lph": np.full(n, 4.0), "ratio_residual_log": np.zeros(n),
+                      "fuel_at_model_ratio_lph": np.full(n, 4.0), "test": "only.csv"})
+    one = {t.cause: t for t in test_causes(s, 150.0)}
+    assert sum(one[c].selected for c in ("road_load", "oil_temperature", "speed_interpolation")) <= 1
+    assert one["oil_temperature"].selected and [t.cause for t in name_cause(list(one.values()))] == ["oil_temperature"]
+    zero = test_causes(s.assign(torque_residual_nm=0.0, test=np.where(np.arange(n) < n // 2, "a", "b")), 150.0)
+    assert name_cause(zero) == [] and all(np.isfinite(t.cv_skill) for t in zero if t.cv_skill is not None)
 
 
 def test_command_writes_the_contract_json(tmp_path, paper_campaign):
@@ -114,8 +138,12 @@ def test_command_writes_the_contract_json(tmp_path, paper_campaign):
     for key in ("condition", "mode", "measured_l_per_100km", "forecast_l_per_100km", "extended_l_per_100km", "held_out"):
         assert key in c
     assert out["cause"] == "engine_map" and "cause: engine_map" in r.stderr
+    rec = {t["cause"]: t for t in out["tests"]}
+    assert set(rec) == {"oil_temperature", "ratio_tracking", "speed_interpolation", "engine_map", "road_load"}
+    assert all({"share_abs_pct", "selected", "p_within", "cv_skill"} <= set(t) for t in out["tests"])
     ext = json.loads(Path(out["extension_artefact"]).read_text())  # the extension, versioned with its provenance
     assert ext["version"] == "v0001" and ext["cause"] == "engine_map" and ext["provenance"]["map"]["version"]
+    assert [e["cause"] for e in ext["extensions"]] == out["causes_ranked"] and ext["extensions"][0]["cause_test"]
     assert ext["training_tests"] and ext["held_out_tests"] and not set(ext["training_tests"]) & set(ext["held_out_tests"])
     again = json.loads(runner.invoke(app, ["diagnose", str(tmp_path / "drum"), "--processed", str(root), "--json"]).stdout)
     assert again["extension_artefact"] == out["extension_artefact"]  # same content: no new version

@@ -15,8 +15,9 @@ autocorrelation-consistent (Newey-West) standard errors. The five candidates of 
        moves *inside* the tests (each test's mean removed; HAC Wald p < ALPHA);
     2. across the tests: of the eligible causes, the subset (2^3 at most) whose joint fit best
        predicts the torque residual of training tests it was not fitted to (leave one test
-       out, squared error weighted by the fuel map's slope) is selected; none, if fitting
-       nothing predicts best.
+       out; squared error of the fuel-rate residual, i.e. the torque residual times the fuel
+       map's slope) is selected; none, if fitting nothing predicts best. With one training
+       test there is none to leave out: at most one cause, the best in-sample fit.
 
     Each cause's Wald test and effect come from the joint fit of the selected subset (an
     unselected one: that subset plus itself);
@@ -184,7 +185,10 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
     # best subset (2^3 at most) by leave-one-test-out error: causes can need each other (a road-
     # load error and an in-band speed effect each fit the tests' means badly alone), which a
     # forward selection one cause at a time would miss
-    subsets = [list(c) for k in range(len(eligible) + 1) for c in combinations(eligible, k)]
+    # one training test: no test to leave out, and an in-sample error only falls as causes are
+    # added, so at most one cause (the one that fits best) is selected
+    largest = len(eligible) if len(np.unique(groups)) > 1 else min(1, len(eligible))
+    subsets = [list(c) for k in range(largest + 1) for c in combinations(eligible, k)]
     sse = [_cv_sse(y, x, w, groups, cols_of(sub)) for sub in subsets]
     selected = subsets[int(np.argmin(sse))]  # ties go to the smaller subset (listed first)
     out = []
@@ -198,7 +202,8 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
         b[cols] = fit.params
         mine = TORQUE_COLUMNS[c]
         share, share_abs = _per_test_share(w * (x[:, mine] @ b[mine]), groups, fuel_total)
-        skill = 1.0 - _cv_sse(y, x, w, groups, cols) / _cv_sse(y, x, w, groups, cols_of([m for m in model if m != c]))
+        without = _cv_sse(y, x, w, groups, cols_of([m for m in model if m != c]))
+        skill = 1.0 - _cv_sse(y, x, w, groups, cols) / without if without > 0.0 else 0.0
         out.append(CauseTest(c, TORQUE_STATISTICS[c], fit.wald_p([cols.index(k) for k in mine]), 1.0, share,
                              _torque_effect(c, b), share_abs_pct=share_abs, cv_skill=float(skill),
                              p_within=float(p_within[c]), selected=c in selected))
@@ -213,13 +218,13 @@ def test_causes(s: pd.DataFrame, torque_top_nm: float) -> list[CauseTest]:
     u = s["speed_kmh"].to_numpy()
     out = _torque_tests(s, lags, fuel_total)
     load = s["engine_torque_nm"].to_numpy() / torque_top_nm
-    x_f = sm.add_constant(load)
+    x_f = np.column_stack([np.ones_like(load), load])  # (add_constant skips a constant load)
     fit_f = _Fit(s["fuel_residual_rel"].to_numpy(), x_f, lags)
     share_f, share_f_abs = _per_test_share(s["fuel_model_lph"].to_numpy() * (x_f @ fit_f.params), groups, fuel_total)
     out.append(CauseTest("engine_map", "Wald, relative fuel residual on (1, load)", fit_f.wald_p([0, 1]), 1.0,
                          share_f, {"bias": fit_f.params[0], "bias_per_load": fit_f.params[1]},
                          share_abs_pct=share_f_abs))
-    x_r = sm.add_constant(u)
+    x_r = np.column_stack([np.ones_like(u), u])
     fit_r = _Fit(s["ratio_residual_log"].to_numpy(), x_r, lags)
     share_r, share_r_abs = _per_test_share((s["fuel_model_lph"] - s["fuel_at_model_ratio_lph"]).to_numpy(), groups,
                                            fuel_total)

@@ -53,13 +53,21 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     f_road = np.array([dl.road.force(x) for x in v])
     f_wheel = f_road + m_eff * a + j * ratio * i0 * i0 * v * didt / (r * r)
     t_shaft = f_wheel * r / (ratio * i0)
-    # the map is indexed by the CVT's *input* torque (Eq. 43), which carries its own loss:
-    # T_in = T_shaft + L(i, n, T_in), solved by fixed-point iteration (|dL/dT| < 0.2, so three
-    # rounds leave well under 0.01 N·m); the loss at T_shaft would understate it by ~dL/dT · L
-    t_in = t_shaft.copy()
-    for _ in range(4):
-        t_in = t_shaft + np.asarray(dl.cvt_loss(ratio, n_e, t_in), dtype=float)
-    loss_pw = t_in - t_shaft
+    # the map is indexed by the CVT's *input* torque (Eq. 43), which carries its own loss and,
+    # as in the simulator, not the engine and CVT-input inertia torque J w_dot (that is spent
+    # before the CVT): T_in = T_out + L(i, n, T_in) with T_out = T_shaft - J w_dot, solved by
+    # fixed-point iteration (|dL/dT| < 0.4 on a typical map: converged to 1e-6 N·m within ~20
+    # rounds); the loss at T_shaft would understate it by ~dL/dT · L
+    w_dot = (a * ratio + v * didt) * i0 / r
+    t_out = t_shaft - j * w_dot
+    t_in = t_out.copy()
+    for _ in range(50):
+        new = t_out + np.asarray(dl.cvt_loss(ratio, n_e, t_in), dtype=float)
+        done = float(np.max(np.abs(new - t_in), initial=0.0)) < 1e-6
+        t_in = new
+        if done:
+            break
+    loss_pw = t_in - t_out
     loss_int = np.asarray(loss_interp(ratio, n_e, t_in), dtype=float)
     acc = np.interp(n_e, [x for x, _ in eng.accessory], [y for _, y in eng.accessory])
     t_model = t_shaft + loss_pw + acc

@@ -1,8 +1,9 @@
 """Extensions are kept as versioned, content-addressed artefacts with their provenance.
 
 ``<processed>/diagnosis/<drum folder>/extensions/vNNNN.json``: the cause, the registered
-extension's name and fitted parameters, the training and held-out tests, the cause test's
-statistics, and what it was fitted on (the drum folder's content hash, the map's version and
+extension's name and fitted parameters, every named cause's extension applied with it
+(``extensions``: cause, parameters, cause-test statistics), the training and held-out tests, the
+cause test's statistics, and what it was fitted on (the drum folder's content hash, the map's version and
 content hash, benchkit's version). A version is never overwritten; the same content again
 writes nothing.
 """

@@ -21,7 +21,6 @@ import numpy as np
 from benchkit.backends.base import Backend
 from benchkit.fleet.vehicles import GenericDefaults, car_driveline
 from benchkit.sim.cycles import get_cycle
-from benchkit.sim.interp import bilinear_array
 from benchkit.sim.loop import simulate
 
 TAUS_S = (30.0, 60.0, 100.0, 150.0, 200.0, 300.0, 500.0, 800.0, 1500.0)
@@ -45,18 +44,6 @@ def _bag_sums(series, t0: float, t1: float) -> tuple[float, float]:
     return fuel, dist
 
 
-def _no_load_fuel_l(series, dl, t0: float, t1: float) -> float:
-    """Fuel the engine would burn at zero brake torque at the same speeds, while it is fuelled
-    [L]: the friction and idle part of the fuel (Willans' intercept), which a fleet fit can
-    scale apart from the part that grows with the load."""
-    s = series[(series["time_s"] >= t0) & (series["time_s"] <= t1)]
-    eng = dl.engine
-    n = s["engine_speed_rpm"].to_numpy(float)
-    f0 = bilinear_array(eng.fuel_speeds_rpm, eng.fuel_torques_nm, np.asarray(eng.fuel_g_per_s), n, np.zeros_like(n))
-    lph = np.where(s["fuel_rate_lph"].to_numpy(float) > 0.0, f0 * 3.6 / dl.fuel_density_kg_per_l, 0.0)
-    return float(np.trapezoid(lph, s["time_s"].to_numpy(float)) / 3600.0)
-
-
 def forecast_car(job: FleetJob) -> dict:
     """Simulate one car; never raises: a failure is recorded in ``error``."""
     row = job.row
@@ -69,7 +56,6 @@ def forecast_car(job: FleetJob) -> dict:
         s = r.series
         for bag, (t0, t1) in ftp.phases.items():
             out[f"{bag}_fuel_l"], out[f"{bag}_km"] = _bag_sums(s, t0, t1)
-            out[f"{bag}_no_load_fuel_l"] = _no_load_fuel_l(s, dl, t0, t1)
         t0, t1 = ftp.phases["bag1"]
         b1 = s[(s["time_s"] >= t0) & (s["time_s"] <= t1)]
         rate_l_per_s = b1["fuel_rate_lph"].to_numpy() / 3600.0
@@ -78,7 +64,6 @@ def forecast_car(job: FleetJob) -> dict:
             out[f"cold_int_tau{tau:g}_l"] = float(np.trapezoid(rate_l_per_s * np.exp(-t / tau), t))
         h = simulate(dl, get_cycle("hwfet"), "driver")
         out["hwfet_fuel_l"], out["hwfet_km"] = h.fuel_l, h.distance_km
-        out["hwfet_no_load_fuel_l"] = _no_load_fuel_l(h.series, dl, 0.0, float(h.series["time_s"].iloc[-1]))
         out["ftp_trace_ok"] = bool(r.trace["seconds_outside_tolerance"] <= 5.0)
         out["hwfet_trace_ok"] = bool(h.trace["seconds_outside_tolerance"] <= 5.0)
         out["cvt_torque_scale"] = dl.notes["cvt_torque_scale"]
