@@ -67,8 +67,18 @@ class CauseTest:
     significant: bool = False
     material: bool = False
 
+    @property
+    def eligible(self) -> bool:
+        """Torque causes: its covariates explain the residual within the tests (always True for the others)."""
+        return self.p_within is None or _eligible(self.p_within)
+
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def _eligible(p_within: float) -> bool:
+    """A torque cause's within-test test passes (see the module docstring, filter 1)."""
+    return p_within < ALPHA
 
 
 def _hac_lags(n: int) -> int:
@@ -181,7 +191,16 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
     x_norm = np.linalg.norm(x, axis=0)
     p_within = {c: _Fit(y_in, x_in[:, TORQUE_COLUMNS[c]], lags, x_norm[TORQUE_COLUMNS[c]]).wald_p(
         list(range(len(TORQUE_COLUMNS[c])))) for c in TORQUE_COLUMNS}
-    eligible = [c for c in TORQUE_COLUMNS if p_within[c] < ALPHA]
+    eligible = [c for c in TORQUE_COLUMNS if _eligible(p_within[c])]
+    cv_cache: dict[tuple[int, ...], float] = {}
+
+    def cv(causes: list[str]) -> float:
+        """Leave-one-test-out error of the joint fit of ``causes``, each subset computed once."""
+        cols = tuple(cols_of(causes))
+        if cols not in cv_cache:
+            cv_cache[cols] = _cv_sse(y, x, w, groups, list(cols))
+        return cv_cache[cols]
+
     # best subset (2^3 at most) by leave-one-test-out error: causes can need each other (a road-
     # load error and an in-band speed effect each fit the tests' means badly alone), which a
     # forward selection one cause at a time would miss
@@ -189,7 +208,7 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
     # added, so at most one cause (the one that fits best) is selected
     largest = len(eligible) if len(np.unique(groups)) > 1 else min(1, len(eligible))
     subsets = [list(c) for k in range(largest + 1) for c in combinations(eligible, k)]
-    sse = [_cv_sse(y, x, w, groups, cols_of(sub)) for sub in subsets]
+    sse = [cv(sub) for sub in subsets]
     selected = subsets[int(np.argmin(sse))]  # ties go to the smaller subset (listed first)
     out = []
     for c in TORQUE_COLUMNS:
@@ -202,8 +221,8 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
         b[cols] = fit.params
         mine = TORQUE_COLUMNS[c]
         share, share_abs = _per_test_share(w * (x[:, mine] @ b[mine]), groups, fuel_total)
-        without = _cv_sse(y, x, w, groups, cols_of([m for m in model if m != c]))
-        skill = 1.0 - _cv_sse(y, x, w, groups, cols) / without if without > 0.0 else 0.0
+        without = cv([m for m in model if m != c])
+        skill = 1.0 - cv(model) / without if without > 0.0 else 0.0
         out.append(CauseTest(c, TORQUE_STATISTICS[c], fit.wald_p([cols.index(k) for k in mine]), 1.0, share,
                              _torque_effect(c, b), share_abs_pct=share_abs, cv_skill=float(skill),
                              p_within=float(p_within[c]), selected=c in selected))

@@ -25,7 +25,6 @@ def diagnose_cmd(
 ) -> None:
     """Show what the simulation gets wrong on measured drum data, name the cause, extend, measure the gain."""
     from benchkit import __version__
-    from benchkit.diagnose.causes import ALPHA
     from benchkit.diagnose.plots import plot_diagnosis
     from benchkit.diagnose.run import diagnose
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
@@ -51,7 +50,9 @@ def diagnose_cmd(
         named = [next(t for t in dg.tests if t.cause == c) for c in dg.causes_ranked]
         path, written = save_extension(dest / "extensions", {
             "cause": dg.cause, "extension": dg.cause, "parameters": named[0].effect, "description": dg.extension,
-            "cause_test": named[0].to_dict(), "extensions": [{"cause": t.cause, "parameters": t.effect, "cause_test": t.to_dict()} for t in named], "training_tests": [c["file"] for c in dg.conditions if not c["held_out"]],
+            "cause_test": named[0].to_dict(),
+            "extensions": [{"cause": t.cause, "parameters": t.effect, "cause_test": t.to_dict()} for t in named],
+            "training_tests": [c["file"] for c in dg.conditions if not c["held_out"]],
             "held_out_tests": [c["file"] for c in dg.conditions if c["held_out"]],
             "provenance": {"drum_folder": str(folder), "drum_sha256": raw_tree_sha256(folder),
                            "map": result["map"], "benchkit_version": __version__}})
@@ -68,8 +69,7 @@ def diagnose_cmd(
     err("fuel error on the training tests, by cause [% of fuel]: "
         + ", ".join(f"{k} {v:+.2f}" for k, v in dg.attribution_pct.items()))
     for t in dg.tests:
-        sel = ("" if t.selected else "not selected") if t.p_within is None or t.p_within < ALPHA else \
-            f"not eligible (within-test p = {t.p_within:.2g})"
+        sel = ("" if t.selected else "not selected") if t.eligible else f"not eligible (within-test p = {t.p_within:.2g})"
         err(f"  {t.cause:<20} Holm p = {t.p_holm:<9.2g} share {t.share_pct:+6.2f} % (per test {t.share_abs_pct:5.2f} %)  "
             f"{'significant' if t.significant else ''} {'material' if t.material else ''} {sel}")
     err(f"cause: {dg.cause}" + (f" (then {', '.join(dg.causes_ranked[1:])})" if len(dg.causes_ranked) > 1 else ""))
