@@ -28,13 +28,11 @@ def diagnose_cmd(
     from benchkit.diagnose.plots import plot_diagnosis
     from benchkit.diagnose.run import diagnose
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
-    from benchkit.maps.artefact import find_artefact, list_versions, maps_dir
+    from benchkit.maps.artefact import find_default_artefact
     from benchkit.maps.lookup import MapLookup
 
     try:
-        if campaign is None and list_versions(maps_dir(processed, "paper-sample")):
-            campaign = "paper-sample"
-        art = find_artefact(processed, campaign, version)
+        art = find_default_artefact(processed, campaign, version)
         dg = diagnose(folder, MapLookup(art.maps, "piecewise").torque_loss_nm,
                       MapLookup(art.maps, "interpolated").torque_loss_nm)
     except (InputError, ValueError) as exc:

@@ -38,14 +38,12 @@ def fleet_cmd(
     from benchkit.fleet.run import run_fleet
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
     from benchkit.io.fleet import read_fleet
-    from benchkit.maps.artefact import find_artefact, list_versions, maps_dir
+    from benchkit.maps.artefact import find_default_artefact
     from benchkit.maps.lookup import MapLookup
 
     try:
         ft = read_fleet(table)
-        if campaign is None and list_versions(maps_dir(processed, "paper-sample")):
-            campaign = "paper-sample"
-        art = find_artefact(processed, campaign, version)
+        art = find_default_artefact(processed, campaign, version)
     except InputError as exc:
         fail(exc)
     for r in ft.refused:

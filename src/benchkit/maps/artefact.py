@@ -302,6 +302,14 @@ def find_artefact(processed: str | Path, campaign: str | None = None, version: s
 DEFAULT_CAMPAIGN = "paper-sample"
 
 
+def find_default_artefact(processed: str | Path, campaign: str | None = None, version: str = "latest") -> "MapArtefact":
+    """:func:`find_artefact`, with :data:`DEFAULT_CAMPAIGN` when no campaign is named and it has a
+    map (else the only campaign with one): the rule of every command that takes ``--campaign``."""
+    if campaign is None and list_versions(maps_dir(processed, DEFAULT_CAMPAIGN)):
+        campaign = DEFAULT_CAMPAIGN
+    return find_artefact(processed, campaign, version)
+
+
 def load_lookups(processed: str | Path, campaign: str | None = None, version: str = "latest",
                  method: str = "piecewise") -> tuple["MapArtefact", dict]:
     """The artefact and its mean, lower- and upper-bound lookups (``{"mean": MapLookup, ...}``).
@@ -310,7 +318,5 @@ def load_lookups(processed: str | Path, campaign: str | None = None, version: st
     """
     from benchkit.maps.lookup import MapLookup
 
-    if campaign is None and list_versions(maps_dir(processed, DEFAULT_CAMPAIGN)):
-        campaign = DEFAULT_CAMPAIGN
-    art = find_artefact(processed, campaign, version)
+    art = find_default_artefact(processed, campaign, version)
     return art, {b: MapLookup(art.maps, method, bound=b) for b in ("mean", "lower", "upper")}

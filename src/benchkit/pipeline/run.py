@@ -154,13 +154,13 @@ def _diagnoses(processed: Path, drums: Path, campaigns: list[str], summ: Pipelin
     campaign's), again only when the folder or the map changed."""
     from benchkit.diagnose.plots import plot_diagnosis
     from benchkit.diagnose.run import diagnose
-    from benchkit.maps.artefact import find_artefact
+    from benchkit.maps.artefact import DEFAULT_CAMPAIGN, find_artefact
     from benchkit.maps.lookup import MapLookup
 
     folders = sorted(p for p in drums.iterdir() if (p / "tests.csv").is_file()) if drums.is_dir() else []
     if not folders:
         return
-    campaign = "paper-sample" if "paper-sample" in campaigns else (campaigns[0] if len(campaigns) == 1 else None)
+    campaign = DEFAULT_CAMPAIGN if DEFAULT_CAMPAIGN in campaigns else (campaigns[0] if len(campaigns) == 1 else None)
     if campaign is None:
         summ.errors.append(f"diagnose: no map to use (campaigns: {', '.join(campaigns) or 'none'})")
         return
