@@ -44,13 +44,15 @@ def test_bad_row_is_refused_with_reason_and_extra_columns_kept(tmp_path):
     assert len(ft.refused) == 1 and "row 3" in ft.refused[0]["reason"] and "etw_lb" in ft.refused[0]["reason"]
 
 
-def _synthetic(n: int, cold_penalty: float, seed: int) -> pd.DataFrame:
+def _synthetic(n: int, cold_penalty: float, seed: int, nv_effect: float = 0.0, per_vehicle: int = 1) -> pd.DataFrame:
     """Stored per-car figures whose 'measurements' follow the forecast times a fleet factor,
-    with (or without) a cold-start excess in bag 1, and 2 % car-to-car noise."""
+    with (or without) a cold-start excess in bag 1, a hot-fuel effect of ``nv_effect`` per unit
+    of N/V ratio (log), and 2 % car-to-car noise; ``per_vehicle`` rows share a test vehicle."""
     rng = np.random.default_rng(seed)
     d = {"row": np.arange(1, n + 1), "make": "M", "model": [f"car{k}" for k in range(n)],
-         "test_vehicle_id": [f"id{k}" for k in range(n)], "etw_lb": rng.uniform(3000, 4500, n),
+         "test_vehicle_id": [f"id{k // per_vehicle}" for k in range(n)], "etw_lb": rng.uniform(3000, 4500, n),
          "displacement_l": rng.uniform(1.5, 2.5, n), "rated_hp": rng.uniform(140, 200, n),
+         "n_v_ratio": rng.uniform(22, 31, n), "axle_ratio": rng.uniform(3.5, 6.5, n),
          "cylinders": 4, "bag1_km": 5.78, "bag2_km": 6.21, "bag3_km": 5.78, "hwfet_km": 16.5}
     t = pd.DataFrame(d)
     for b in ("bag1", "bag3"):
@@ -59,7 +61,7 @@ def _synthetic(n: int, cold_penalty: float, seed: int) -> pd.DataFrame:
     t["hwfet_fuel_l"] = 1.1 * rng.uniform(0.9, 1.1, n)
     for tau in TAUS_S:
         t[f"cold_int_tau{tau:g}_l"] = t["bag1_fuel_l"] * tau / 505.0 * (1 - np.exp(-505.0 / tau))
-    f = 0.7
+    f = 0.7 * np.exp(nv_effect * (t["n_v_ratio"] - 26.5))
     noise = lambda: rng.normal(1.0, 0.02, n)  # noqa: E731
     meas = {"bag1": f * t["bag1_fuel_l"] * (1 + cold_penalty) * noise(), "bag2": f * t["bag2_fuel_l"] * noise(),
             "bag3": f * t["bag3_fuel_l"] * noise(), "hwfet": f * t["hwfet_fuel_l"] * noise()}
@@ -81,6 +83,66 @@ def test_cold_start_is_named_and_the_extension_gains(seed):
     assert s["extended_bag1_median_abs_err_pct"] <= 0.5 * s["baseline_bag1_median_abs_err_pct"]
     # the fleet factor is recovered from the hot cycles (2 % noise over 40 cars: well within 2 %)
     assert all(abs(p["fuel_factor"] - 0.7) < 0.014 for p in s["baseline_params"])
+
+
+def test_an_attribute_effect_is_named_and_extended_nested():
+    """A 3 %-per-unit N/V effect on the hot fuel (the size the EPA file shows): n_v_ratio is
+    significant, the extended model uses it in every fold (chosen again on each fold's training
+    cars), and the held-out HWFET error (no cold start in it) is at least halved."""
+    a = analyse(_synthetic(40, cold_penalty=0.15, seed=5, nv_effect=0.03))
+    nv = [x for x in a.tests if x["cause"] == "n_v_ratio"]
+    assert all(x["significant"] and x["effect_pct"] > 0 for x in nv)
+    assert a.extensions == ("cold_start", "n_v_ratio") and a.cause == "cold_start"
+    s = a.summary
+    assert s["extensions_chosen_in_folds"] == {"cold_start+n_v_ratio": s["folds"]}
+    assert s["extended_hwfet_median_abs_err_pct"] <= 0.5 * s["baseline_hwfet_median_abs_err_pct"]
+    # the fitted slope is the effect put in: 2 % noise over 40 cars x 3 hot measurements, about
+    # 0.1 %/unit standard error; 0.6 %/unit is 5 of them
+    assert abs(s["final_model"]["slope_n_v_ratio"] - 0.03) < 0.006
+
+
+def test_folds_never_split_a_test_vehicle():
+    from benchkit.fleet.analysis import group_codes, grouped_folds
+
+    t = _synthetic(30, 0.1, seed=6, per_vehicle=3)
+    g = group_codes(t)
+    for k in (0, 2, 4):
+        folds = grouped_folds(g, k)
+        assert all(len(set(folds[g == v])) == 1 for v in np.unique(g))
+        assert len(np.unique(folds)) == (10 if k == 0 else k)
+    a = analyse(t)
+    assert a.summary["folds"] == 10 and a.summary["cv"] == "leave one test vehicle out"
+    assert (a.table.groupby("test_vehicle_id")["fold"].nunique() == 1).all()
+
+
+def test_an_attribute_carried_by_two_vehicles_is_not_tested():
+    t = _synthetic(40, 0.1, seed=7)
+    t.loc[:3, "cylinders"] = 3  # four rows (configurations) of two test vehicles
+    t.loc[:3, "test_vehicle_id"] = ["idA", "idA", "idB", "idB"]
+    a = analyse(t)
+    cyl = [x for x in a.tests if x["cause"] == "cylinders"]
+    assert cyl and all(x["p"] == 1.0 and "not testable" in x["evidence"] for x in cyl)
+    t.loc[4:5, "cylinders"] = 3  # a third vehicle with 3 cylinders: now it is tested
+    assert all("OLS" in x["evidence"] for x in analyse(t).tests if x["cause"] == "cylinders")
+
+
+def test_two_gross_outliers_do_not_move_the_fuel_factor():
+    """The Huber fit: two cars 50 % thirstier than the model (like the EPA file's WRX) leave the
+    fleet factor within the noise of the other cars (a least-squares mean moves it by 2 %: 2 / 40 x log 1.5)."""
+    t = _synthetic(40, 0.0, seed=8)
+    for c in ("ftp_bag2_mpg", "ftp_bag3_mpg", "hwfet_mpg"):
+        t.loc[:1, c] = t.loc[:1, c] / 1.5
+    from benchkit.fleet.models import fit_hot_factor
+
+    assert abs(np.exp(fit_hot_factor(t).b0) - 0.7) < 0.007  # 1 %: a few standard errors of 2 % noise / sqrt(114)
+
+
+def test_awd_from_code_or_model_name():
+    from benchkit.fleet.models import awd_flag
+
+    t = pd.DataFrame({"model": ["OUTBACK AWD", "Outlander 4WD SE", "CIVIC 4DR", "X", "SAWDUST"],
+                      "drive_system_code": ["F", "F", "F", "A", "F"]})
+    assert awd_flag(t).tolist() == [1.0, 1.0, 0.0, 1.0, 0.0]
 
 
 def test_no_cause_on_clean_data():

@@ -1,24 +1,29 @@
-"""Fleet results, cross-validated by car: the baseline, the fleet-level diagnosis, the extension.
+"""Fleet results, cross-validated by test vehicle: the baseline, the fleet-level diagnosis, the
+extension (models in :mod:`benchkit.fleet.models`).
 
-Nothing is fitted per car. Two things are fitted on the fleet, each only ever on the training
-cars of a fold and judged on the held-out cars (K-fold by car):
-
-* baseline: one fleet-wide fuel-map factor (the bundled 1991 engine map against 2022 engines),
-  fitted on the hot-engine measurements (HWFET, FTP bags 2 and 3), where no cold start is involved;
-* extension (registered, chosen by the diagnosis): e.g. ``cold_start``, a warm-up penalty
-  fuel_rate (1 + p exp(-t / tau)) in the cold-start bag, p and tau fleet-wide.
+Nothing is fitted per car. What is fitted on the fleet is only ever fitted on the training cars
+and judged on cars left out, grouped by ``test_vehicle_id``: the EPA list has several rows
+(configurations) of one test vehicle, which must not sit on both sides of a split. By default
+each test vehicle is left out in turn (leave-one-group-out, deterministic); ``k_folds`` >= 2
+gives that many grouped folds instead.
 
 The diagnosis tests which attributes explain the baseline's held-out errors: the cold start
-(bag 1 against bag 3, the same trace hot; a paired t-test over cars), and test weight, engine
-size, specific power (turbocharging), cylinders (OLS of the error on each attribute, HC3
-standard errors). p-values are Holm-corrected over all tests; the cause named is the
-significant one (adjusted p < 0.01) with the largest effect on the fuel error.
+(bag 1 against bag 3, the same trace hot; a t-test over test vehicles of their mean
+difference) and every attribute of :data:`~benchkit.fleet.models.ATTRIBUTES` (OLS of the FTP and
+the HWFET error on the standardised attribute, standard errors clustered by test vehicle).
+p-values are Holm-corrected over all tests. The cause named is the significant one (adjusted
+p < :data:`ALPHA`) with the largest effect; the extended model applies the cold-start
+extension where that is significant and the one significant attribute with the largest
+effect (one only: the attributes are correlated, N/V ratio with axle ratio for one).
+
+The extended model's held-out errors are honest about that choice too: in every fold the
+diagnosis is run again on the training cars alone (an inner grouped 5-fold cross-validation)
+and the extensions it chooses there are the ones fitted and judged (nested cross-validation).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -26,18 +31,31 @@ import statsmodels.api as sm
 from scipy import stats
 from statsmodels.stats.multitest import multipletests
 
-from benchkit.fleet.run import L100KM_MPG, TAUS_S
+from benchkit.fleet.models import (
+    ATTRIBUTES,
+    EXTENSIONS,
+    Prediction,
+    fit_model,
+    with_attributes,
+)
 
-COLD_W, HOT_W = 0.43, 0.57  # EPA's FTP composite weights of the cold- and hot-start UDDS
-ATTRIBUTES = {"test_weight": "etw_lb", "engine_size": "displacement_l", "specific_power": "hp_per_l",
-              "cylinders": "cylinders"}
 ALPHA = 0.01
+INNER_FOLDS = 5
+MIN_GROUPS = 8  # fewer test vehicles than this: no attribute is tested
+#: an attribute is tested only where at least this many test vehicles differ from its most common
+#: value: a contrast carried by one or two vehicles cannot be told from those vehicles' other
+#: peculiarities, and clustered standard errors with one or two "treated" clusters are far too
+#: small (MacKinnon and Webb 2017); the EPA file's cylinders (one 3-cylinder engine, in two test
+#: vehicles) is such a case
+MIN_VARYING_GROUPS = 3
 #: a conventional (non-hybrid) car's stabilised urban bag is no more than ~1.2 x as economical as
 #: its hot-start bag, and its highway economy is well above its city economy; a hybrid drives
 #: the slow bag 2 largely on electricity (bag 2 / bag 3 around 2). Cars past these limits are
 #: left out of fitting and scoring, with the reason.
 HYBRID_BAG2_OVER_BAG3 = 1.4
 HYBRID_HWFET_OVER_FTP = 1.1
+_MEASURED = (("bag1", "ftp_bag1_mpg"), ("bag2", "ftp_bag2_mpg"), ("bag3", "ftp_bag3_mpg"), ("ftp", "ftp_mpg"),
+             ("hwfet", "hwfet_mpg"))
 
 
 def implausible_for_a_conventional_car(t: pd.DataFrame) -> pd.Series:
@@ -51,202 +69,146 @@ def implausible_for_a_conventional_car(t: pd.DataFrame) -> pd.Series:
     return pd.Series(reason, index=t.index)
 
 
-def _mpg(fuel_l, km):
-    return L100KM_MPG * km / (100.0 * fuel_l)
-
-
-def _measured_fuel(mpg_value, km):
-    return km * L100KM_MPG / (100.0 * mpg_value)
-
-
-@dataclass
-class Prediction:
-    """Per-car forecasts [mpg] of one model variant (held-out in cross-validation)."""
-
-    bag1: np.ndarray
-    bag2: np.ndarray
-    bag3: np.ndarray
-    ftp: np.ndarray
-    hwfet: np.ndarray
-
-
-def predict(t: pd.DataFrame, fuel_factor, p_cold=0.0, tau_s: float = 100.0) -> Prediction:
-    """Forecasts from the stored per-car figures with a fuel factor and a cold-start penalty."""
-    f = np.asarray(fuel_factor, dtype=float)
-    cold = t[f"cold_int_tau{tau_s:g}_l"].to_numpy() if np.any(p_cold) else 0.0
-    b1 = f * (t["bag1_fuel_l"].to_numpy() + p_cold * cold)
-    b2 = f * t["bag2_fuel_l"].to_numpy()
-    b3 = f * t["bag3_fuel_l"].to_numpy()
-    d1, d2, d3 = (t[f"bag{k}_km"].to_numpy() for k in (1, 2, 3))
-    fc = COLD_W * (b1 + b2) / (d1 + d2) + HOT_W * (b3 + b2) / (d3 + d2)  # L/km, EPA's weighting
-    return Prediction(_mpg(b1, d1), _mpg(b2, d2), _mpg(b3, d3), L100KM_MPG / (100.0 * fc),
-                      _mpg(f * t["hwfet_fuel_l"].to_numpy(), t["hwfet_km"].to_numpy()))
-
-
-def fit_fuel_factor(t: pd.DataFrame) -> float:
-    """Fleet-wide fuel factor: geometric mean of measured / forecast fuel over the hot-engine
-    measurements, HWFET and FTP bags 2 (stabilised) and 3 (hot start)."""
-    r = [np.log(_measured_fuel(t["hwfet_mpg"], t["hwfet_km"]) / t["hwfet_fuel_l"])]
-    for bag in ("bag2", "bag3"):
-        b = t.dropna(subset=[f"ftp_{bag}_mpg"])
-        r.append(np.log(_measured_fuel(b[f"ftp_{bag}_mpg"], b[f"{bag}_km"]) / b[f"{bag}_fuel_l"]))
-    return float(np.exp(np.mean(np.concatenate([np.asarray(x) for x in r]))))
-
-
-def fit_cold_start(t: pd.DataFrame, fuel_factor: float) -> tuple[float, float]:
-    """(p, tau) of the warm-up penalty minimising the relative bag-1 fuel error (p closed-form per tau)."""
-    b = t.dropna(subset=["ftp_bag1_mpg"])
-    m = _measured_fuel(b["ftp_bag1_mpg"], b["bag1_km"]).to_numpy()
-    base = fuel_factor * b["bag1_fuel_l"].to_numpy()
-    best = (np.inf, 0.0, TAUS_S[0])
-    for tau in TAUS_S:
-        x = fuel_factor * b[f"cold_int_tau{tau:g}_l"].to_numpy() / m
-        y = (m - base) / m
-        p = float(np.sum(x * y) / np.sum(x * x))
-        sse = float(np.sum((y - p * x) ** 2))
-        if sse < best[0]:
-            best = (sse, p, tau)
-    return best[1], best[2]
-
-
-@dataclass
-class Extension:
-    name: str
-    describe: Callable[[dict], str]
-    fit: Callable[[pd.DataFrame, float], dict]
-    predict: Callable[[pd.DataFrame, float, dict], Prediction]
-
-
-EXTENSIONS: dict[str, Extension] = {}
-
-
-def register_extension(ext: Extension) -> Extension:
-    EXTENSIONS[ext.name] = ext
-    return ext
-
-
-register_extension(Extension(
-    name="cold_start",
-    describe=lambda prm: f"warm-up fuel penalty (1 + {prm['p']:.3f} exp(-t / {prm['tau_s']:g} s)) in the cold-start bag",
-    fit=lambda t, f: dict(zip(("p", "tau_s"), fit_cold_start(t, f))),
-    predict=lambda t, f, prm: predict(t, f, prm["p"], prm["tau_s"])))
-
-
-def _attribute_extension(attr: str) -> Extension:
-    col = ATTRIBUTES[attr]
-
-    def fit(t: pd.DataFrame, f: float) -> dict:
-        y = np.log(_measured_fuel(t["hwfet_mpg"], t["hwfet_km"]) / (f * t["hwfet_fuel_l"]))
-        x = t[col].to_numpy(float)
-        slope, icpt = np.polyfit(x - x.mean(), y, 1)
-        return {"slope": float(slope), "x0": float(x.mean()), "icpt": float(icpt)}
-
-    def pred(t: pd.DataFrame, f: float, prm: dict) -> Prediction:
-        k = f * np.exp(prm["icpt"] + prm["slope"] * (t[col].to_numpy(float) - prm["x0"]))
-        return predict(t, k)
-
-    return Extension(name=attr, describe=lambda prm: f"fuel factor log-linear in {col} (slope {prm['slope']:.3g})",
-                     fit=fit, predict=pred)
-
-
-for _a in ATTRIBUTES:
-    register_extension(_attribute_extension(_a))
-
-
 @dataclass
 class FleetAnalysis:
     table: pd.DataFrame  # per car: measured, baseline and extended forecasts (held out), errors
     tests: list[dict] = field(default_factory=list)
     cause: str = "none"
     extension: str = ""
+    extensions: tuple[str, ...] = ()
     summary: dict = field(default_factory=dict)
 
 
-def _folds(n: int, k: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return rng.permutation(np.arange(n) % k)
+def group_codes(t: pd.DataFrame) -> np.ndarray:
+    """0..G-1 per car, one code per ``test_vehicle_id``."""
+    return pd.factorize(t["test_vehicle_id"].astype(str))[0]
+
+
+def grouped_folds(groups: np.ndarray, k: int, seed: int = 0) -> np.ndarray:
+    """Fold per car; a group never spans two folds. ``k`` = 0 (or >= groups): one fold per group."""
+    n_groups = int(groups.max()) + 1
+    if k == 0 or k >= n_groups:
+        return groups.copy()
+    perm = np.random.default_rng(seed).permutation(n_groups)
+    return perm[groups] % k
 
 
 def _errors(pred: Prediction, t: pd.DataFrame, prefix: str) -> dict:
     out = {}
-    for name, col in (("bag1", "ftp_bag1_mpg"), ("bag2", "ftp_bag2_mpg"), ("bag3", "ftp_bag3_mpg"), ("ftp", "ftp_mpg"),
-                      ("hwfet", "hwfet_mpg")):
+    for name, col in _MEASURED:
         f = getattr(pred, name)
+        meas = t[col].to_numpy(float)
         out[f"{prefix}_{name}_mpg"] = f
-        out[f"{prefix}_{name}_err_pct"] = 100.0 * (f - t[col].to_numpy(float)) / t[col].to_numpy(float)
+        out[f"{prefix}_{name}_err_pct"] = 100.0 * (f - meas) / meas
     return out
 
 
-def _cv(t: pd.DataFrame, folds: np.ndarray, ext: Extension | None) -> tuple[dict, list[dict]]:
+def cross_validate(t: pd.DataFrame, folds: np.ndarray, choose) -> tuple[dict, list[dict]]:
+    """Held-out errors of the model ``choose(train) -> extensions`` fitted per fold."""
     cols: dict[str, np.ndarray] = {}
     params = []
     for k in np.unique(folds):
         tr, te = t[folds != k], t[folds == k]
-        f = fit_fuel_factor(tr)
-        if ext is None:
-            pred = predict(te, f)
-            prm = {}
-        else:
-            prm = ext.fit(tr, f)
-            pred = ext.predict(te, f, prm)
-        params.append({"fold": int(k), "fuel_factor": f, **prm})
-        for name, v in _errors(pred, te, "x").items():
+        exts = choose(tr)
+        model = fit_model(tr, exts)
+        params.append({"fold": int(k), "extensions": list(exts), **model.params})
+        for name, v in _errors(model.predict(te), te, "x").items():
             cols.setdefault(name, np.full(len(t), np.nan))[np.flatnonzero(folds == k)] = v
     return cols, params
 
 
+def _varying_groups(x: np.ndarray, groups: np.ndarray) -> int:
+    """Test vehicles with a car whose value differs from the most common value of ``x``."""
+    if x.size == 0:
+        return 0
+    vals, counts = np.unique(x, return_counts=True)
+    return len(np.unique(groups[x != vals[np.argmax(counts)]]))
+
+
 def diagnose_fleet(t: pd.DataFrame, errors: dict) -> list[dict]:
     """The tests of the module docstring on the baseline's held-out errors [%]."""
+    t = with_attributes(t)
+    groups = group_codes(t)
     tests = []
     both = ~np.isnan(errors["x_bag1_err_pct"]) & ~np.isnan(errors["x_bag3_err_pct"])
-    d = errors["x_bag1_err_pct"][both] - errors["x_bag3_err_pct"][both]
-    res = stats.ttest_1samp(d, 0.0)
-    tests.append({"cause": "cold_start", "evidence": "bag 1 error minus bag 3 error (same trace, hot), paired over cars",
-                  "effect_pct": float(np.mean(d)), "p": float(res.pvalue), "n": int(both.sum())})
-    t = t.assign(hp_per_l=t["rated_hp"] / t["displacement_l"])
-    for attr, col in ATTRIBUTES.items():
-        x = pd.to_numeric(t[col], errors="coerce").to_numpy(float)
+    d = pd.Series(errors["x_bag1_err_pct"] - errors["x_bag3_err_pct"])[both].groupby(groups[both]).mean()
+    if len(d) >= 3:
+        res = stats.ttest_1samp(d.to_numpy(), 0.0)
+        tests.append({"cause": "cold_start", "evidence": "bag 1 error minus bag 3 error (same trace, hot), "
+                      "mean per test vehicle, t-test over vehicles", "effect_pct": float(d.mean()),
+                      "p": float(res.pvalue), "n": int(both.sum()), "groups": len(d)})
+    for attr, (col, what) in ATTRIBUTES.items():
+        x = pd.to_numeric(t[col], errors="coerce").to_numpy(float) if col in t else np.full(len(t), np.nan)
         for target in ("ftp", "hwfet"):
             y = errors[f"x_{target}_err_pct"]
             ok = ~np.isnan(x) & ~np.isnan(y)
-            if ok.sum() < 8 or np.nanstd(x[ok]) == 0:
-                tests.append({"cause": attr, "target": target, "evidence": f"{col} is constant or missing",
-                              "effect_pct": 0.0, "p": 1.0, "n": int(ok.sum())})
+            n_groups = len(np.unique(groups[ok]))
+            varying = _varying_groups(x[ok], groups[ok])
+            if n_groups < MIN_GROUPS or varying < MIN_VARYING_GROUPS:
+                tests.append({"cause": attr, "target": target, "evidence": f"not testable: {col} differs from its "
+                              f"most common value in {varying} test vehicle(s) of {n_groups} (needs "
+                              f">= {MIN_VARYING_GROUPS} of >= {MIN_GROUPS})", "effect_pct": 0.0, "p": 1.0,
+                              "n": int(ok.sum()), "groups": n_groups})
                 continue
             z = (x[ok] - x[ok].mean()) / x[ok].std()
-            fit = sm.OLS(y[ok], sm.add_constant(z)).fit(cov_type="HC3")
-            tests.append({"cause": attr, "target": target, "evidence": f"OLS of the {target} error on {col} (per SD), HC3",
-                          "effect_pct": float(fit.params[1]), "p": float(fit.pvalues[1]), "n": int(ok.sum())})
-    adj = multipletests([x["p"] for x in tests], method="holm")[1]
+            fit = sm.OLS(y[ok], np.column_stack([np.ones(ok.sum()), z])).fit(
+                cov_type="cluster", cov_kwds={"groups": groups[ok]})
+            tests.append({"cause": attr, "target": target, "evidence": f"OLS of the {target} error on {col} "
+                          "(per SD), SE clustered by test vehicle", "effect_pct": float(fit.params[1]),
+                          "p": float(fit.pvalues[1]), "n": int(ok.sum()), "groups": n_groups})
+    adj = multipletests([x["p"] for x in tests], method="holm")[1] if tests else []
     for x, a in zip(tests, adj):
         x["p_holm"] = float(a)
         x["significant"] = bool(a < ALPHA)
     return tests
 
 
-def analyse(results: pd.DataFrame, k_folds: int = 5, seed: int = 0) -> FleetAnalysis:
-    """Cross-validated baseline, diagnosis, and the extension for the named cause."""
-    t = results.reset_index(drop=True)
-    t = t.assign(hp_per_l=t["rated_hp"] / t["displacement_l"])
+def choose_extensions(tests: list[dict]) -> tuple[str, ...]:
+    """cold_start where significant, and the significant attribute with the largest effect."""
+    sig = [x for x in tests if x["significant"]]
+    out = [x["cause"] for x in sig if x["cause"] == "cold_start"][:1]
+    attrs = [x for x in sig if x["cause"] in ATTRIBUTES]
+    if attrs:
+        out.append(max(attrs, key=lambda x: abs(x["effect_pct"]))["cause"])
+    return tuple(out)
+
+
+def _chosen_on(tr: pd.DataFrame) -> tuple[str, ...]:
+    """The diagnosis run on ``tr`` alone (inner grouped folds): the extensions it chooses."""
+    inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
+    base, _ = cross_validate(tr, inner, lambda _: ())
+    return choose_extensions(diagnose_fleet(tr, base))
+
+
+def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0) -> FleetAnalysis:
+    """Cross-validated baseline, diagnosis, and the extended model (module docstring)."""
+    t = with_attributes(results.reset_index(drop=True))
     reasons = implausible_for_a_conventional_car(t)
     left_out = t[reasons != ""].assign(excluded_reason=reasons[reasons != ""])
     t = t[reasons == ""].reset_index(drop=True)
-    folds = _folds(len(t), k_folds, seed)
-    base, base_params = _cv(t, folds, None)
+    folds = grouped_folds(group_codes(t), k_folds, seed)
+    base, base_params = cross_validate(t, folds, lambda _: ())
     tests = diagnose_fleet(t, base)
     sig = [x for x in tests if x["significant"]]
     cause = max(sig, key=lambda x: abs(x["effect_pct"]))["cause"] if sig else "none"
+    exts = choose_extensions(tests)
     out = t[["row", "make", "model", "test_vehicle_id", "ftp_mpg", "hwfet_mpg", "ftp_bag1_mpg", "ftp_bag3_mpg"]].copy()
+    out["fold"] = folds
     for name, v in base.items():
         out[name.replace("x_", "baseline_", 1)] = v
-    ext_params, ext_name = [], ""
-    if cause != "none":
-        ext = EXTENSIONS[cause]
-        ext_cols, ext_params = _cv(t, folds, ext)
+    ext_params, description = [], ""
+    if exts:
+        ext_cols, ext_params = cross_validate(t, folds, _chosen_on)
         for name, v in ext_cols.items():
             out[name.replace("x_", "extended_", 1)] = v
-        ext_name = ext.describe({k: float(np.mean([p[k] for p in ext_params])) for k in ext_params[0] if k != "fold"})
-    summary = {"cars": len(t), "folds": k_folds, "baseline_params": base_params, "extension_params": ext_params,
+        description = fit_model(t, exts).describe()
+    chosen = [tuple(p["extensions"]) for p in ext_params]
+    summary = {"cars": len(t), "test_vehicles": int(folds.size and group_codes(t).max() + 1),
+               "folds": int(len(np.unique(folds))), "cv": "leave one test vehicle out" if k_folds == 0 or
+               len(np.unique(folds)) == group_codes(t).max() + 1 else f"{k_folds} folds grouped by test vehicle",
+               "baseline_params": base_params, "extension_params": ext_params, "extensions": list(exts),
+               "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
+               "final_model": fit_model(t, exts).params if exts else fit_model(t).params,
                "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records")}
     for model in ("baseline", "extended"):
         for cyc in ("ftp", "hwfet", "bag1"):
@@ -255,4 +217,8 @@ def analyse(results: pd.DataFrame, k_folds: int = 5, seed: int = 0) -> FleetAnal
                 e = np.abs(out[col].dropna())
                 summary[f"{model}_{cyc}_median_abs_err_pct"] = float(np.median(e))
                 summary[f"{model}_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))
-    return FleetAnalysis(table=out, tests=tests, cause=cause, extension=ext_name, summary=summary)
+    return FleetAnalysis(table=out, tests=tests, cause=cause, extension=description, extensions=exts, summary=summary)
+
+
+__all__ = ["ALPHA", "EXTENSIONS", "FleetAnalysis", "analyse", "choose_extensions", "cross_validate",
+           "diagnose_fleet", "grouped_folds", "implausible_for_a_conventional_car"]

@@ -24,7 +24,7 @@ def fleet_cmd(
     backend: str = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,
-    folds: int = typer.Option(5, "--folds", min=2, help="Cross-validation folds over cars."),
+    folds: int = typer.Option(0, "--folds", min=0, help="Cross-validation folds grouped by test vehicle; 0: leave one test vehicle out."),
     out: Path = typer.Option(Path("processed/fleet"), "--out", help="Where results, the analysis and plots go."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object: a record per car and the summary."),
 ) -> None:
@@ -33,7 +33,8 @@ def fleet_cmd(
 
     import pandas as pd
 
-    from benchkit.fleet.analysis import ATTRIBUTES, analyse
+    from benchkit.fleet.analysis import analyse
+    from benchkit.fleet.models import ATTRIBUTES, with_attributes
     from benchkit.fleet.plots import plot_fleet
     from benchkit.fleet.run import run_fleet
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
@@ -58,15 +59,14 @@ def fleet_cmd(
         err(f"car {r['test_vehicle_id']} ({r['make']} {r['model']}) failed: {r['error']}")
     merged = ft.rows.merge(res.drop(columns=["make", "model", "test_vehicle_id"]), on="row")
     ok = merged[merged["error"] == ""]
-    a = analyse(ok, k_folds=min(folds, max(2, len(ok))))
+    a = analyse(ok, k_folds=folds)
     folder = out / table.stem
     atomic_write_parquet(folder / "results.parquet", a.table)
     top = next((x for x in a.tests if x["cause"] == a.cause), None)
-    attr_col = ATTRIBUTES.get(a.cause)
-    x = None
-    if attr_col is not None:
-        x = a.table[["row"]].merge(ok.assign(hp_per_l=ok["rated_hp"] / ok["displacement_l"]), on="row")[attr_col]
-    plots = plot_fleet(a.table, x, attr_col or a.cause, folder)
+    cars = a.table[["row"]].merge(with_attributes(ok), on="row")
+    attr_col = ATTRIBUTES[a.cause][0] if a.cause in ATTRIBUTES else None
+    extra = {ATTRIBUTES[e][0]: cars[ATTRIBUTES[e][0]] for e in a.extensions if e in ATTRIBUTES and e != a.cause}
+    plots = plot_fleet(a.table, cars[attr_col] if attr_col else None, attr_col or a.cause, folder, extra)
     summary = {"table": str(table), "map": {"campaign": art.maps.campaign, "version": art.version},
                "cause": a.cause, "extension": a.extension, "tests": a.tests, **a.summary,
                "refused_rows": ft.refused, "failed_cars": failed[["row", "test_vehicle_id", "error"]].to_dict("records"),
@@ -74,15 +74,22 @@ def fleet_cmd(
     atomic_write_json(folder / "analysis.json", summary)
     s = a.summary
     err(f"{s['cars']} cars scored ({len(s['left_out'])} left out as implausible for a conventional car, "
-        f"{len(ft.refused)} rows refused, {len(failed)} failed), {a.summary['folds']}-fold cross-validation by car")
+        f"{len(ft.refused)} rows refused, {len(failed)} failed); {s['test_vehicles']} test vehicles, cross-validated: "
+        f"{s['cv']}")
     for model in ("baseline", "extended"):
         if f"{model}_ftp_median_abs_err_pct" in s:
             err(f"  {model:8s}: FTP |error| median {s[f'{model}_ftp_median_abs_err_pct']:.1f} %, 90th pct "
                 f"{s[f'{model}_ftp_p90_abs_err_pct']:.1f} %; HWFET median {s[f'{model}_hwfet_median_abs_err_pct']:.1f} %, "
                 f"90th pct {s[f'{model}_hwfet_p90_abs_err_pct']:.1f} %")
     err(f"  cause: {a.cause}" + (f" ({top['evidence']}: {top['effect_pct']:+.1f} %, Holm p = {top['p_holm']:.2g})" if top else ""))
+    for x in a.tests:
+        if x["significant"] and x["cause"] != a.cause:
+            err(f"  also significant: {x['cause']}" + (f" ({x['target']})" if "target" in x else "")
+                + f": {x['effect_pct']:+.1f} % per SD, Holm p = {x['p_holm']:.2g}")
     if a.extension:
-        err(f"  extension: {a.extension}")
+        err(f"  extended model: {a.extension}")
+        chosen = ", ".join(f"{k} in {v}" for k, v in s["extensions_chosen_in_folds"].items())
+        err(f"  chosen again on the training cars of each fold (nested): {chosen} of {s['folds']} folds")
     for x in s["left_out"]:
         err(f"  left out {x['test_vehicle_id']} ({x['make']} {x['model']}): {x['excluded_reason']}")
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")

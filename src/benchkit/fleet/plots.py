@@ -9,8 +9,11 @@ import pandas as pd
 from benchkit.io.atomic import atomic_write_png
 
 
-def plot_fleet(table: pd.DataFrame, attribute_values: pd.Series | None, attribute: str, folder: str | Path) -> list[Path]:
-    """Forecast vs measured (FTP, HWFET) and the baseline error against the named cause."""
+def plot_fleet(table: pd.DataFrame, attribute_values: pd.Series | None, attribute: str, folder: str | Path,
+               extra_attributes: dict[str, pd.Series] | None = None) -> list[Path]:
+    """Forecast vs measured (FTP, HWFET), the baseline error against the named cause
+    (``error_vs_cause.png``) and against each attribute of ``extra_attributes``
+    (``error_vs_<name>.png``: the attributes the extended model uses)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -44,13 +47,24 @@ def plot_fleet(table: pd.DataFrame, attribute_values: pd.Series | None, attribut
         ax.set_ylabel("baseline error, bag 1 (cold start) [%]")
         ax.legend()
     elif attribute_values is not None:
-        ax.scatter(attribute_values, table["baseline_ftp_err_pct"], s=14, label="FTP")
-        ax.scatter(attribute_values, table["baseline_hwfet_err_pct"], s=14, marker="^", label="HWFET")
-        ax.axhline(0, color="k", lw=0.8)
-        ax.set_xlabel(attribute)
-        ax.set_ylabel("baseline error [%] (forecast - measured) / measured")
-        ax.legend()
+        _error_against(ax, table, attribute_values, attribute)
     fig.tight_layout()
     out.append(atomic_write_png(folder / "error_vs_cause.png", fig))
+    for name, values in (extra_attributes or {}).items():
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        _error_against(ax, table, values, name)
+        fig.tight_layout()
+        out.append(atomic_write_png(folder / f"error_vs_{name}.png", fig))
     return out
+
+
+def _error_against(ax, table: pd.DataFrame, values: pd.Series, name: str) -> None:
+    ax.scatter(values, table["baseline_ftp_err_pct"], s=14, label="FTP, baseline")
+    ax.scatter(values, table["baseline_hwfet_err_pct"], s=14, marker="^", label="HWFET, baseline")
+    if "extended_hwfet_err_pct" in table:
+        ax.scatter(values, table["extended_hwfet_err_pct"], s=14, marker="x", label="HWFET, extended")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_xlabel(name)
+    ax.set_ylabel("held-out error [%] (forecast - measured) / measured")
+    ax.legend()
 

@@ -1,0 +1,226 @@
+"""Fleet-level fuel models fitted on stored per-car forecasts: the baseline and its extensions.
+
+Every model here scales the simulated fuel of each car; none simulates again, and nothing is
+fitted per car. A model is
+
+    fuel'_bag = k_car fuel_bag,                    k_car = exp(b0 + sum_c b_c (x_c,car - mean x_c))
+    fuel'_bag1 = k_car (fuel_bag1 + p I_car(tau))  (with the cold-start extension)
+
+where ``fuel_bag`` is benchkit's forecast of that bag with the generic car (``fleet.run``),
+``I_car(tau)`` the stored cold-start integral, and the b are fleet-wide.
+
+* baseline: ``b0`` alone, one fleet-wide fuel-map factor (the bundled 1991 engine map against
+  2022 engines);
+* an attribute extension (``n_v_ratio``, ``engine_size``, ...): adds one slope ``b_c`` on a
+  column of the fleet table;
+* ``cold_start``: the warm-up penalty fuel_rate (1 + p exp(-t / tau)) in the cold-start bag.
+
+The hot-engine factor is fitted on the hot measurements only (HWFET, FTP bags 2 and 3: no cold
+start involved), in log space, by a Huber M-estimator (statsmodels ``RLM``, tuning 1.345), so
+that a few cars far outside what a generic car can describe (in the EPA file, the Subaru WRX,
+forecast 35..50 % too economical) do not move every other car's factor. The cold-start penalty
+is then fitted on bag 1 given that factor (least squares in relative error, p closed-form per
+tau on a grid).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+import statsmodels.api as sm
+
+from benchkit.fleet.run import L100KM_MPG, TAUS_S
+
+COLD_W, HOT_W = 0.43, 0.57  # EPA's FTP composite weights of the cold- and hot-start UDDS
+#: the hot measurements the fuel factor is fitted on: (forecast fuel, distance, measured mpg)
+HOT = (("hwfet_fuel_l", "hwfet_km", "hwfet_mpg"), ("bag2_fuel_l", "bag2_km", "ftp_bag2_mpg"),
+       ("bag3_fuel_l", "bag3_km", "ftp_bag3_mpg"))
+HUBER_T = 1.345  # statsmodels' default: 95 % efficiency at normal errors
+
+_AWD_WORDS = re.compile(r"\b(?:AWD|4WD|4X4|ALL[- ]WHEEL)\b", re.IGNORECASE)
+_AWD_CODES = {"A", "4", "P"}  # EPA drive-system codes: All-wheel, 4-wheel, Part-time 4WD
+
+
+def awd_flag(t: pd.DataFrame) -> pd.Series:
+    """1.0 where a car is all- or four-wheel driven by its drive-system code or its model name.
+
+    Both are read because the bundled EPA file contradicts itself: every row's
+    ``drive_system`` says "2-Wheel Drive, Front", also for models named "... AWD" / "... 4WD".
+    A car whose AWD shows in neither (e.g. a Subaru named without it) is counted as 2WD.
+    """
+    by_code = False
+    if "drive_system_code" in t:
+        by_code = t["drive_system_code"].astype(str).str.strip().str.upper().isin(_AWD_CODES)
+    by_name = t["model"].astype(str).str.contains(_AWD_WORDS)
+    return (by_code | by_name).astype(float)
+
+
+#: attributes the diagnosis tests: name -> (column after :func:`with_attributes`, what it is)
+ATTRIBUTES = {
+    "test_weight": ("etw_lb", "equivalent test weight [lb]"),
+    "engine_size": ("displacement_l", "displacement [L]"),
+    "specific_power": ("hp_per_l", "rated power per litre [hp/L], a proxy of turbocharging"),
+    "cylinders": ("cylinders", "number of cylinders"),
+    "n_v_ratio": ("n_v_ratio", "engine speed per vehicle speed in the top ratio [rpm/mph]"),
+    "axle_ratio": ("axle_ratio", "final-drive ratio [-]"),
+    "awd": ("awd", "all/four-wheel drive by code or model name [0/1]"),
+}
+
+
+def with_attributes(t: pd.DataFrame) -> pd.DataFrame:
+    """The table with the derived attribute columns (``hp_per_l``, ``awd``) added."""
+    return t.assign(hp_per_l=t["rated_hp"] / t["displacement_l"], awd=awd_flag(t))
+
+
+def measured_fuel_l(mpg, km):
+    """Fuel [L] over ``km`` at ``mpg``."""
+    return km * L100KM_MPG / (100.0 * mpg)
+
+
+def _mpg(fuel_l, km):
+    return L100KM_MPG * km / (100.0 * fuel_l)
+
+
+@dataclass
+class Prediction:
+    """Per-car forecasts [mpg] of one fitted model."""
+
+    bag1: np.ndarray
+    bag2: np.ndarray
+    bag3: np.ndarray
+    ftp: np.ndarray
+    hwfet: np.ndarray
+
+
+def predict(t: pd.DataFrame, factor, p_cold: float = 0.0, tau_s: float = 100.0) -> Prediction:
+    """Forecasts from the stored per-car figures with per-car factors and a cold-start penalty."""
+    f = np.asarray(factor, dtype=float)
+    cold = t[f"cold_int_tau{tau_s:g}_l"].to_numpy() if p_cold else 0.0
+    b1 = f * (t["bag1_fuel_l"].to_numpy() + p_cold * cold)
+    b2 = f * t["bag2_fuel_l"].to_numpy()
+    b3 = f * t["bag3_fuel_l"].to_numpy()
+    d1, d2, d3 = (t[f"bag{k}_km"].to_numpy() for k in (1, 2, 3))
+    fc = COLD_W * (b1 + b2) / (d1 + d2) + HOT_W * (b3 + b2) / (d3 + d2)  # L/km, EPA's weighting
+    return Prediction(_mpg(b1, d1), _mpg(b2, d2), _mpg(b3, d3), L100KM_MPG / (100.0 * fc),
+                      _mpg(f * t["hwfet_fuel_l"].to_numpy(), t["hwfet_km"].to_numpy()))
+
+
+@dataclass
+class HotFactor:
+    """k_car = exp(b0 + sum_c b_c (x_c - x0_c)), fitted on the hot measurements."""
+
+    b0: float
+    slopes: dict[str, float] = field(default_factory=dict)
+    x0: dict[str, float] = field(default_factory=dict)
+
+    def factor(self, t: pd.DataFrame) -> np.ndarray:
+        z = np.full(len(t), self.b0)
+        for c, b in self.slopes.items():
+            z = z + b * (t[c].to_numpy(float) - self.x0[c])
+        return np.exp(z)
+
+
+def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = ()) -> HotFactor:
+    """Huber fit of log(measured / forecast fuel) over HWFET and bags 2, 3 on ``columns``."""
+    ys, xs = [], []
+    for fuel, km, mpg in HOT:
+        b = t.dropna(subset=[mpg])
+        ys.append(np.log(measured_fuel_l(b[mpg], b[km]).to_numpy() / b[fuel].to_numpy()))
+        xs.append(b[list(columns)].to_numpy(float).reshape(len(b), len(columns)))
+    y, x = np.concatenate(ys), np.vstack(xs)
+    x0 = x.mean(axis=0)
+    design = np.column_stack([np.ones(len(y)), x - x0])
+    keep = [0] + [j + 1 for j in range(len(columns)) if np.ptp(x[:, j]) > 0]  # a constant column has no slope
+    beta = sm.RLM(y, design[:, keep], M=sm.robust.norms.HuberT(t=HUBER_T)).fit().params
+    slopes = {columns[j - 1]: float(b) for j, b in zip(keep[1:], beta[1:])}
+    return HotFactor(float(beta[0]), slopes, {c: float(x0[columns.index(c)]) for c in slopes})
+
+
+def fit_cold_start(t: pd.DataFrame, factor: np.ndarray) -> tuple[float, float]:
+    """(p, tau) of the warm-up penalty minimising the relative bag-1 fuel error (p closed-form per tau)."""
+    ok = t["ftp_bag1_mpg"].notna().to_numpy()
+    b, f = t[ok], np.asarray(factor, float)[ok]
+    m = measured_fuel_l(b["ftp_bag1_mpg"], b["bag1_km"]).to_numpy()
+    y = (m - f * b["bag1_fuel_l"].to_numpy()) / m
+    best = (np.inf, 0.0, TAUS_S[0])
+    for tau in TAUS_S:
+        x = f * b[f"cold_int_tau{tau:g}_l"].to_numpy() / m
+        p = float(np.sum(x * y) / np.sum(x * x))
+        sse = float(np.sum((y - p * x) ** 2))
+        if sse < best[0]:
+            best = (sse, p, tau)
+    return best[1], best[2]
+
+
+@dataclass(frozen=True)
+class Extension:
+    """A registered fleet-model extension: attribute columns for the hot factor, and/or a
+    bag-1 step fitted after it (``fit_bag1(t, factor) -> params``)."""
+
+    name: str
+    describe: Callable[[dict], str]
+    hot_columns: tuple[str, ...] = ()
+    fit_bag1: Callable[[pd.DataFrame, np.ndarray], dict] | None = None
+
+
+EXTENSIONS: dict[str, Extension] = {}
+
+
+def register_extension(ext: Extension) -> Extension:
+    EXTENSIONS[ext.name] = ext
+    return ext
+
+
+register_extension(Extension(
+    name="cold_start",
+    describe=lambda prm: (f"warm-up fuel penalty (1 + {prm['p']:.3f} exp(-t / {prm['tau_s']:g} s)) "
+                          "in the cold-start bag"),
+    fit_bag1=lambda t, f: dict(zip(("p", "tau_s"), fit_cold_start(t, f)))))
+
+
+def _attribute_extension(attr: str) -> Extension:
+    col, what = ATTRIBUTES[attr]
+    return Extension(name=attr, hot_columns=(col,),
+                     describe=lambda prm: (f"fuel factor log-linear in {col} ({what}): "
+                                           f"{100 * prm.get('slope_' + col, 0.0):+.2f} % per unit"))
+
+
+for _a in ATTRIBUTES:
+    register_extension(_attribute_extension(_a))
+
+
+@dataclass
+class FleetModel:
+    """A fitted fleet model: the hot factor and the bag-1 parameters of its extensions."""
+
+    extensions: tuple[str, ...]
+    hot: HotFactor
+    cold: dict = field(default_factory=dict)
+
+    @property
+    def params(self) -> dict:
+        out = {"fuel_factor": float(np.exp(self.hot.b0))}
+        out.update({f"slope_{c}": b for c, b in self.hot.slopes.items()})
+        out.update(self.cold)
+        return out
+
+    def predict(self, t: pd.DataFrame) -> Prediction:
+        return predict(t, self.hot.factor(t), self.cold.get("p", 0.0), self.cold.get("tau_s", 100.0))
+
+    def describe(self) -> str:
+        return "; ".join(EXTENSIONS[e].describe(self.params) for e in self.extensions)
+
+
+def fit_model(t: pd.DataFrame, extensions: tuple[str, ...] = ()) -> FleetModel:
+    """Fit the baseline with ``extensions`` (registered names) on the cars of ``t``."""
+    exts = [EXTENSIONS[e] for e in extensions]
+    hot = fit_hot_factor(t, tuple(c for e in exts for c in e.hot_columns))
+    cold: dict = {}
+    for e in exts:
+        if e.fit_bag1 is not None:
+            cold.update(e.fit_bag1(t, hot.factor(t)))
+    return FleetModel(tuple(extensions), hot, cold)
