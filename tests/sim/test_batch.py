@@ -93,6 +93,17 @@ def test_a_variant_does_not_depend_on_its_batch_mates(setup):
                                       check_exact=True)
 
 
+def test_threads_give_the_same_numbers_bit_for_bit(setup):
+    """The threaded kernel runs each variant with the serial loop's code: only the wall time differs."""
+    car, look = setup
+    cyc = get_cycle("udc")
+    kw = {"mass_kg": np.linspace(1400.0, 2100.0, 7), "loss_blend": np.linspace(-1.0, 1.0, 7),
+          "lower_loss": look["lower"], "upper_loss": look["upper"]}
+    serial = simulate_batch(car, cyc, "driver", **kw)
+    threaded = simulate_batch(car, cyc, "driver", threads=2, **kw)
+    pd.testing.assert_frame_equal(serial, threaded, check_exact=True)
+
+
 def test_batch_rejects_an_empty_ratio_range(setup):
     car, _ = setup
     with pytest.raises(ValueError, match="variant 1: ratio_min 2.5 must be below ratio_max 2.4"):

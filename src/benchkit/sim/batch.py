@@ -43,7 +43,7 @@ BATCH_COLUMNS = (*BATCH_PARAMETERS, "fuel_l", "distance_km", "l_per_100km", "max
 def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_kg=None, final_drive_ratio=None,
                    loss_blend=None, lower_loss: CvtLoss | None = None, upper_loss: CvtLoss | None = None,
                    ratio_min=None, ratio_max=None, schedule_speed_scale=None, road_load_scale=None,
-                   dt_s: float = 0.1) -> pd.DataFrame:
+                   dt_s: float = 0.1, threads: int = 1) -> pd.DataFrame:
     """Run every variant over ``cycle``; one row per variant, columns :data:`BATCH_COLUMNS`.
 
     Parameters
@@ -56,6 +56,8 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
     schedule_speed_scale : factor on the schedule's target CVT input speed [-]
     road_load_scale : factor on the road-load coefficients f0, f1, f2 [-]
     dt_s : time step [s], at most :data:`MAX_DT_S`
+    threads : threads the compiled kernel spreads the variants over (1: this thread only, as a
+        sweep's worker processes want); the results are the same bit for bit
 
     The compiled kernel runs when ``cvt_loss`` of ``base`` and the bound lookups are
     ``MapLookup`` methods on one grid (``compiled.stacked_tables``); otherwise each variant runs
@@ -90,7 +92,7 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
                            rl_scale * m.road.f1_n_per_kmh, rl_scale * m.road.f2_n_per_kmh2])
     maps = compiled.stacked_tables(m.cvt_loss, lower_loss, upper_loss)
     if maps is not None:
-        out, _, n_steps = compiled.run_compiled(m, cycle, mode, dt_s, par, maps)
+        out, _, n_steps = compiled.run_compiled(m, cycle, mode, dt_s, par, maps, threads=threads)
         rows = [_row_from_kernel(o, dt_s, n_steps, m.fuel_density_kg_per_l) for o in out]
     else:
         rows = [_row_from_python(m, cycle, mode, dt_s, p, lower_loss, upper_loss) for p in par]

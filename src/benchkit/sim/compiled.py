@@ -87,11 +87,26 @@ def base_parameters(m: Driveline, nv: int = 1) -> np.ndarray:
 
 
 def run_compiled(m: Driveline, cycle: Cycle, mode: str, dt_s: float, par: np.ndarray, maps: tuple,
-                 record: bool = False):
-    """Run the kernel; returns ``(out, series, n_steps)`` (see ``kernel.run_variants``)."""
-    from benchkit.sim.kernel import run_variants
+                 record: bool = False, threads: int = 1):
+    """Run the kernel; returns ``(out, series, n_steps)`` (see ``kernel.run_variants``).
+
+    ``threads`` > 1 spreads the variants over that many of numba's threads (at most numba's
+    thread count; no series then): the same numbers, bit for bit, in less wall time.
+    """
+    from benchkit.sim.kernel import run_variants, run_variants_threaded
 
     cyc = cycle_inputs(cycle, mode, dt_s)
     veh, drv, eng, tcv, sch = model_inputs(m, mode)
-    out, rec = run_variants(np.ascontiguousarray(par, dtype=float), veh, drv, cyc, eng, tcv, sch, maps, record)
+    par = np.ascontiguousarray(par, dtype=float)
+    if threads > 1 and not record and par.shape[0] > 1:
+        import numba
+
+        before = numba.get_num_threads()
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            out = run_variants_threaded(par, veh, drv, cyc, eng, tcv, sch, maps)
+        finally:
+            numba.set_num_threads(before)
+        return out, np.zeros((0, 0)), cyc[1].shape[0]
+    out, rec = run_variants(par, veh, drv, cyc, eng, tcv, sch, maps, record)
     return out, rec, cyc[1].shape[0]
