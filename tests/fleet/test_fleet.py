@@ -189,3 +189,76 @@ def test_fleet_gives_the_same_cars_on_every_backend(processed):
     with get_backend("processes", workers=2) as be:
         assert run_fleet(rows, look, be) == ref
     assert [r["row"] for r in ref] == [r["row"] for r in rows] and all(r["error"] == "" for r in ref)
+
+
+def test_the_extension_is_chosen_on_each_folds_training_cars_only(monkeypatch):
+    """Nested cross-validation: the diagnosis that picks the extended model runs once per fold,
+    on exactly the cars outside that fold (never on the held-out ones, never on all)."""
+    from benchkit.fleet import analysis
+
+    seen = []
+    original = analysis._chosen_on
+
+    def spy(tr):
+        seen.append(frozenset(tr["test_vehicle_id"]))
+        return original(tr)
+
+    monkeypatch.setattr(analysis, "_chosen_on", spy)
+    t = _synthetic(24, cold_penalty=0.15, seed=9, per_vehicle=2)
+    a = analyse(t, k_folds=4)
+    assert a.extensions  # the cold start is found, so the extended model is cross-validated
+    everyone = set(t["test_vehicle_id"])
+    held_out = [frozenset(g["test_vehicle_id"]) for _, g in a.table.groupby("fold")]
+    assert len(seen) == 4 and sorted(map(sorted, seen)) == sorted(sorted(everyone - h) for h in held_out)
+
+
+def test_clustered_p_value_does_not_shrink_when_a_vehicle_is_copied():
+    """Rows of one test vehicle are not independent evidence: four copies of every car under
+    its own vehicle id leave the attribute test's p-value where it was (independent-rows
+    standard errors would halve and the p-value fall by orders of magnitude)."""
+    from benchkit.fleet.analysis import diagnose_fleet
+
+    rng = np.random.default_rng(10)
+    n = 30
+    t = _synthetic(n, 0.0, seed=10)
+    z = (t["n_v_ratio"] - t["n_v_ratio"].mean()) / t["n_v_ratio"].std()
+    err = {f"x_{k}_err_pct": (1.0 * z + rng.normal(0, 3, n)).to_numpy() for k in ("ftp", "hwfet")}
+    err |= {"x_bag1_err_pct": rng.normal(0, 3, n), "x_bag3_err_pct": rng.normal(0, 3, n)}
+
+    def p_nv(tt, ee):
+        return next(x["p"] for x in diagnose_fleet(tt, ee) if x["cause"] == "n_v_ratio" and x["target"] == "ftp")
+
+    p1 = p_nv(t, err)
+    t4 = pd.concat([t] * 4, ignore_index=True)
+    p4 = p_nv(t4, {k: np.tile(v, 4) for k, v in err.items()})
+    assert 0.2 < p4 / p1 < 5.0  # the same data: the same evidence, up to the small-sample terms
+
+
+def test_an_attribute_with_missing_values_keeps_its_slope():
+    from benchkit.fleet.models import fit_hot_factor
+
+    t = _synthetic(40, 0.0, seed=11, nv_effect=0.03)
+    t.loc[:4, "n_v_ratio"] = np.nan
+    hot = fit_hot_factor(t, ("n_v_ratio",))
+    assert abs(hot.slopes["n_v_ratio"] - 0.03) < 0.006  # fitted on the 35 cars that have a value
+    assert np.isfinite(hot.factor(t)).all()  # the 5 without one get the fleet's mean value
+
+
+def test_a_contrast_is_counted_in_vehicles_not_rows():
+    from benchkit.fleet.analysis import _varying_groups
+
+    x = np.array([3, 3, 3, 3, 3, 3, 3, 3, 4, 4, 4, 4, 4, 4], float)  # 2 vehicles x 4 rows, 6 x 1
+    groups = np.array([0, 0, 0, 0, 1, 1, 1, 1, 2, 3, 4, 5, 6, 7])
+    assert _varying_groups(x, groups) == 2
+
+
+def test_too_few_vehicles_or_one_fold_is_a_clear_error_and_missing_bags_are_allowed():
+    t = _synthetic(12, 0.1, seed=12, per_vehicle=12)  # one test vehicle
+    with pytest.raises(ValueError, match="1 test vehicle"):
+        analyse(t)
+    with pytest.raises(ValueError, match="k_folds = 1"):
+        analyse(_synthetic(12, 0.1, seed=12), k_folds=1)
+    u = _synthetic(20, 0.0, seed=13)
+    u["ftp_bag1_mpg"] = np.nan  # an optional column, empty
+    s = analyse(u).summary
+    assert "baseline_bag1_median_abs_err_pct" not in s and np.isfinite(s["baseline_hwfet_median_abs_err_pct"])

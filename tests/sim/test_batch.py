@@ -108,3 +108,55 @@ def test_batch_rejects_an_empty_ratio_range(setup):
     car, _ = setup
     with pytest.raises(ValueError, match="variant 1: ratio_min 2.5 must be below ratio_max 2.4"):
         simulate_batch(car, get_cycle("udc"), ratio_min=np.array([0.4, 2.5]), ratio_max=np.array([2.6, 2.4]))
+
+
+def test_threaded_batch_picks_a_fork_safe_layer_and_workers_still_fork(setup, tmp_path):
+    """After a threaded batch, the processes backend must still fork working children: numba's
+    default pick on Linux (GNU OpenMP) kills a child forked after its threads started."""
+    import pickle
+    import subprocess
+    import sys
+    import textwrap
+
+    (tmp_path / "car.pkl").write_bytes(pickle.dumps(setup[0]))
+    code = textwrap.dedent(f"""
+        import multiprocessing as mp
+        import pickle
+        import numba
+        import numpy as np
+        from benchkit.sim.batch import simulate_batch
+        from benchkit.sim.cycles import get_cycle
+
+        car = pickle.loads(open({str(tmp_path / "car.pkl")!r}, "rb").read())
+        cyc = get_cycle("udc")
+        a = simulate_batch(car, cyc, mass_kg=np.array([1500.0, 1700.0, 1900.0]), threads=2)
+        print("layer", numba.threading_layer())
+
+        def child(q):
+            b = simulate_batch(car, cyc, mass_kg=np.array([1500.0, 1700.0, 1900.0]), threads=2)
+            q.put(float(b["l_per_100km"].sum()))
+
+        q = mp.get_context("fork").Queue()
+        p = mp.get_context("fork").Process(target=child, args=(q,))
+        p.start()
+        p.join(120)
+        print("child", p.exitcode, q.get(timeout=5) == float(a["l_per_100km"].sum()))
+    """)
+    env = {k: v for k, v in __import__("os").environ.items() if k != "NUMBA_THREADING_LAYER"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "layer omp" not in r.stdout and "child 0 True" in r.stdout, r.stdout + r.stderr[-2000:]
+
+
+def test_borrowed_views_take_arrays_only():
+    from numba import njit
+    from numba.core.errors import TypingError
+
+    from benchkit.sim.kernel import _borrowed
+
+    @njit
+    def f(x):
+        return _borrowed(x)
+
+    with pytest.raises((TypeError, TypingError), match="takes an array"):
+        f(1.0)

@@ -10,11 +10,15 @@ gives that many grouped folds instead.
 The diagnosis tests which attributes explain the baseline's held-out errors: the cold start
 (bag 1 against bag 3, the same trace hot; a t-test over test vehicles of their mean
 difference) and every attribute of :data:`~benchkit.fleet.models.ATTRIBUTES` (OLS of the FTP and
-the HWFET error on the standardised attribute, standard errors clustered by test vehicle).
-p-values are Holm-corrected over all tests. The cause named is the significant one (adjusted
-p < :data:`ALPHA`) with the largest effect; the extended model applies the cold-start
-extension where that is significant and the one significant attribute with the largest
-effect (one only: the attributes are correlated, N/V ratio with axle ratio for one).
+the HWFET error on the standardised attribute, standard errors clustered by test vehicle, with
+Student's t on (vehicles - 1) degrees of freedom). p-values are Holm-corrected over the tests
+that could be made (an attribute carried by too few vehicles is reported, not tested). The
+cause named is the significant one (adjusted p < :data:`ALPHA`) with the largest effect, the
+cold start's in points of bag-1 error, an attribute's in points of FTP or HWFET error per
+standard deviation of the attribute; the extended model applies the cold-start extension where
+that is significant and the one significant attribute with the largest effect (one only: the
+attributes are correlated, N/V ratio with axle ratio for one). Where the diagnosis of the
+whole table names nothing, there is no extended model to report.
 
 The extended model's held-out errors are honest about that choice too: in every fold the
 diagnosis is run again on the training cars alone (an inner grouped 5-fold cross-validation)
@@ -118,11 +122,13 @@ def cross_validate(t: pd.DataFrame, folds: np.ndarray, choose) -> tuple[dict, li
 
 
 def _varying_groups(x: np.ndarray, groups: np.ndarray) -> int:
-    """Test vehicles with a car whose value differs from the most common value of ``x``."""
+    """Test vehicles whose value (the median over its rows) differs from the most common
+    vehicle value: how many vehicles carry the attribute's contrast."""
     if x.size == 0:
         return 0
-    vals, counts = np.unique(x, return_counts=True)
-    return len(np.unique(groups[x != vals[np.argmax(counts)]]))
+    per_vehicle = pd.Series(x).groupby(groups).median().to_numpy()
+    vals, counts = np.unique(per_vehicle, return_counts=True)
+    return int(np.sum(per_vehicle != vals[np.argmax(counts)]))
 
 
 def diagnose_fleet(t: pd.DataFrame, errors: dict) -> list[dict]:
@@ -148,18 +154,23 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict) -> list[dict]:
                 tests.append({"cause": attr, "target": target, "evidence": f"not testable: {col} differs from its "
                               f"most common value in {varying} test vehicle(s) of {n_groups} (needs "
                               f">= {MIN_VARYING_GROUPS} of >= {MIN_GROUPS})", "effect_pct": 0.0, "p": 1.0,
-                              "n": int(ok.sum()), "groups": n_groups})
+                              "n": int(ok.sum()), "groups": n_groups, "testable": False})
                 continue
             z = (x[ok] - x[ok].mean()) / x[ok].std()
             fit = sm.OLS(y[ok], np.column_stack([np.ones(ok.sum()), z])).fit(
-                cov_type="cluster", cov_kwds={"groups": groups[ok]})
+                cov_type="cluster", cov_kwds={"groups": groups[ok]}, use_t=True)
             tests.append({"cause": attr, "target": target, "evidence": f"OLS of the {target} error on {col} "
                           "(per SD), SE clustered by test vehicle", "effect_pct": float(fit.params[1]),
                           "p": float(fit.pvalues[1]), "n": int(ok.sum()), "groups": n_groups})
-    adj = multipletests([x["p"] for x in tests], method="holm")[1] if tests else []
-    for x, a in zip(tests, adj):
+    family = [x for x in tests if x.get("testable", True)]
+    adj = multipletests([x["p"] for x in family], method="holm")[1] if family else []
+    for x, a in zip(family, adj):
         x["p_holm"] = float(a)
         x["significant"] = bool(a < ALPHA)
+    for x in tests:
+        x.setdefault("testable", True)
+        x.setdefault("p_holm", 1.0)
+        x.setdefault("significant", False)
     return tests
 
 
@@ -186,6 +197,11 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0) -> FleetAnal
     reasons = implausible_for_a_conventional_car(t)
     left_out = t[reasons != ""].assign(excluded_reason=reasons[reasons != ""])
     t = t[reasons == ""].reset_index(drop=True)
+    n_vehicles = int(t["test_vehicle_id"].nunique())
+    if n_vehicles < 2:
+        raise ValueError(f"{n_vehicles} test vehicle(s) left to score: cross-validation by vehicle needs at least 2")
+    if k_folds == 1 or k_folds < 0:
+        raise ValueError(f"k_folds = {k_folds}: 0 (leave one test vehicle out) or at least 2 grouped folds")
     folds = grouped_folds(group_codes(t), k_folds, seed)
     base, base_params = cross_validate(t, folds, lambda _: ())
     tests = diagnose_fleet(t, base)
@@ -213,7 +229,7 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0) -> FleetAnal
     for model in ("baseline", "extended"):
         for cyc in ("ftp", "hwfet", "bag1"):
             col = f"{model}_{cyc}_err_pct"
-            if col in out:
+            if col in out and out[col].notna().any():
                 e = np.abs(out[col].dropna())
                 summary[f"{model}_{cyc}_median_abs_err_pct"] = float(np.median(e))
                 summary[f"{model}_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))

@@ -59,7 +59,12 @@ def fleet_cmd(
         err(f"car {r['test_vehicle_id']} ({r['make']} {r['model']}) failed: {r['error']}")
     merged = ft.rows.merge(res.drop(columns=["make", "model", "test_vehicle_id"]), on="row")
     ok = merged[merged["error"] == ""]
-    a = analyse(ok, k_folds=folds)
+    if folds == 1:
+        fail(InputError(table, "--folds 1 leaves nothing to train on: give 0 (leave one test vehicle out) or >= 2"))
+    try:
+        a = analyse(ok, k_folds=folds)
+    except ValueError as exc:
+        fail(InputError(table, str(exc)))
     folder = out / table.stem
     atomic_write_parquet(folder / "results.parquet", a.table)
     top = next((x for x in a.tests if x["cause"] == a.cause), None)

@@ -118,23 +118,28 @@ class HotFactor:
     x0: dict[str, float] = field(default_factory=dict)
 
     def factor(self, t: pd.DataFrame) -> np.ndarray:
+        """Per-car factor; a car without a value of an attribute gets the fleet's mean value."""
         z = np.full(len(t), self.b0)
         for c, b in self.slopes.items():
-            z = z + b * (t[c].to_numpy(float) - self.x0[c])
+            x = t[c].to_numpy(float)
+            z = z + b * np.where(np.isnan(x), 0.0, x - self.x0[c])
         return np.exp(z)
 
 
 def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = ()) -> HotFactor:
-    """Huber fit of log(measured / forecast fuel) over HWFET and bags 2, 3 on ``columns``."""
+    """Huber fit of log(measured / forecast fuel) over HWFET and bags 2, 3 on ``columns``
+    (on the cars that have a value of every column; a constant column gets no slope)."""
     ys, xs = [], []
     for fuel, km, mpg in HOT:
-        b = t.dropna(subset=[mpg])
+        b = t.dropna(subset=[mpg, *columns])
         ys.append(np.log(measured_fuel_l(b[mpg], b[km]).to_numpy() / b[fuel].to_numpy()))
         xs.append(b[list(columns)].to_numpy(float).reshape(len(b), len(columns)))
     y, x = np.concatenate(ys), np.vstack(xs)
     x0 = x.mean(axis=0)
     design = np.column_stack([np.ones(len(y)), x - x0])
     keep = [0] + [j + 1 for j in range(len(columns)) if np.ptp(x[:, j]) > 0]  # a constant column has no slope
+    if y.size == 0:
+        raise ValueError("no car with a hot measurement (HWFET, FTP bag 2 or 3) to fit the fuel factor on")
     beta = sm.RLM(y, design[:, keep], M=sm.robust.norms.HuberT(t=HUBER_T)).fit().params
     slopes = {columns[j - 1]: float(b) for j, b in zip(keep[1:], beta[1:])}
     return HotFactor(float(beta[0]), slopes, {c: float(x0[columns.index(c)]) for c in slopes})

@@ -57,7 +57,9 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
     road_load_scale : factor on the road-load coefficients f0, f1, f2 [-]
     dt_s : time step [s], at most :data:`MAX_DT_S`
     threads : threads the compiled kernel spreads the variants over (1: this thread only, as a
-        sweep's worker processes want); the results are the same bit for bit
+        sweep's worker processes want); the results are the same bit for bit. The first call
+        with more than one thread picks numba's threading layer for the process: a fork-safe
+        one unless ``NUMBA_THREADING_LAYER`` says otherwise (``compiled._prefer_fork_safe_threads``)
 
     The compiled kernel runs when ``cvt_loss`` of ``base`` and the bound lookups are
     ``MapLookup`` methods on one grid (``compiled.stacked_tables``); otherwise each variant runs

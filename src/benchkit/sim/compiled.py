@@ -86,6 +86,22 @@ def base_parameters(m: Driveline, nv: int = 1) -> np.ndarray:
     return np.tile(np.asarray(row, dtype=float), (nv, 1))
 
 
+def _prefer_fork_safe_threads() -> None:
+    """Ask numba for a fork-safe threading layer, if nothing has chosen one yet.
+
+    benchkit's processes backend forks its workers (Linux, Python 3.11), and numba's default
+    pick there, GNU OpenMP, is not fork-safe: a fork after its threads have started kills the
+    child. Only where the layer is numba's default (no ``NUMBA_THREADING_LAYER``) and numba has
+    not started its threads; it then picks TBB if installed, else its own ``workqueue``, which
+    must not be entered from two Python threads at once (numba aborts the process if it is).
+    """
+    import numba
+    from numba.np.ufunc import parallel
+
+    if numba.config.THREADING_LAYER == "default" and not parallel._is_initialized:
+        numba.config.THREADING_LAYER = "forksafe"
+
+
 def run_compiled(m: Driveline, cycle: Cycle, mode: str, dt_s: float, par: np.ndarray, maps: tuple,
                  record: bool = False, threads: int = 1):
     """Run the kernel; returns ``(out, series, n_steps)`` (see ``kernel.run_variants``).
@@ -101,6 +117,7 @@ def run_compiled(m: Driveline, cycle: Cycle, mode: str, dt_s: float, par: np.nda
     if threads > 1 and not record and par.shape[0] > 1:
         import numba
 
+        _prefer_fork_safe_threads()
         before = numba.get_num_threads()
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
         try:

@@ -18,15 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import config, njit, prange
+from numba import njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
-
-#: benchkit forks worker processes (the sweep and fleet backends), and the GNU OpenMP layer numba
-#: would otherwise pick for ``run_variants_threaded`` is not fork-safe; set before any parallel
-#: function is compiled or loaded, unless the user chose a layer (NUMBA_THREADING_LAYER)
-if config.THREADING_LAYER == "default":
-    config.THREADING_LAYER = "forksafe"
 
 RPM_TO_RADS = math.pi / 30.0
 G = 9.8
@@ -44,10 +38,17 @@ def _borrowed(typingctx, arr):
 
     Every array handed to a compiled helper is counted up on the way in and down on the way
     out, with atomic instructions, and the time loop hands over some forty arrays a step: that
-    counting took two thirds of its time (perf). The tables live in the caller's arguments for
-    the whole call, so views of them need no counting. Only for arrays that outlive every use of
-    the view; the view is never returned to Python.
+    counting took half of its time (perf). The tables live in the caller's arguments for the
+    whole call, so views of them need no counting.
+
+    Private to this module, and only for arrays that outlive every use of the view: a view must
+    never be returned, stored in a container or an array that leaves the call, or made of an
+    array allocated in the same function (it would point at freed memory once that is freed).
+    ``_run_variant`` makes them of its arguments only and reads them.
     """
+    if not isinstance(arr, types.Array):
+        raise TypeError(f"_borrowed takes an array, not {arr}")
+
     def codegen(context, builder, sig, args):
         src = context.make_array(sig.args[0])(context, builder, value=args[0])
         dst = context.make_array(sig.return_type)(context, builder)
