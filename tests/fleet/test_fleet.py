@@ -123,7 +123,8 @@ def test_an_attribute_carried_by_two_vehicles_is_not_tested():
     cyl = [x for x in a.tests if x["cause"] == "cylinders"]
     assert cyl and all(x["p"] == 1.0 and "not testable" in x["evidence"] for x in cyl)
     t.loc[4:5, "cylinders"] = 3  # a third vehicle with 3 cylinders: now it is tested
-    assert all("OLS" in x["evidence"] for x in analyse(t).tests if x["cause"] == "cylinders")
+    assert all(x["testable"] and "not testable" not in x["evidence"] for x in analyse(t).tests
+               if x["cause"] == "cylinders")
 
 
 def test_two_gross_outliers_do_not_move_the_fuel_factor():
@@ -199,9 +200,9 @@ def test_the_extension_is_chosen_on_each_folds_training_cars_only(monkeypatch):
     seen = []
     original = analysis._chosen_on
 
-    def spy(tr):
+    def spy(tr, *args):
         seen.append(frozenset(tr["test_vehicle_id"]))
-        return original(tr)
+        return original(tr, *args)
 
     monkeypatch.setattr(analysis, "_chosen_on", spy)
     t = _synthetic(24, cold_penalty=0.15, seed=9, per_vehicle=2)
@@ -212,7 +213,8 @@ def test_the_extension_is_chosen_on_each_folds_training_cars_only(monkeypatch):
     assert len(seen) == 4 and sorted(map(sorted, seen)) == sorted(sorted(everyone - h) for h in held_out)
 
 
-def test_clustered_p_value_does_not_shrink_when_a_vehicle_is_copied():
+@pytest.mark.parametrize("attribute_test", ["rank", "ols_clustered"])
+def test_clustered_p_value_does_not_shrink_when_a_vehicle_is_copied(attribute_test):
     """Rows of one test vehicle are not independent evidence: four copies of every car under
     its own vehicle id leave the attribute test's p-value where it was (independent-rows
     standard errors would halve and the p-value fall by orders of magnitude)."""
@@ -226,9 +228,11 @@ def test_clustered_p_value_does_not_shrink_when_a_vehicle_is_copied():
     err |= {"x_bag1_err_pct": rng.normal(0, 3, n), "x_bag3_err_pct": rng.normal(0, 3, n)}
 
     def p_nv(tt, ee):
-        return next(x["p"] for x in diagnose_fleet(tt, ee) if x["cause"] == "n_v_ratio" and x["target"] == "ftp")
+        return next(x["p"] for x in diagnose_fleet(tt, ee, attribute_test)
+                    if x["cause"] == "n_v_ratio" and x["target"] == "ftp")
 
     p1 = p_nv(t, err)
+    assert p1 < 0.05  # the effect is there to be found
     t4 = pd.concat([t] * 4, ignore_index=True)
     p4 = p_nv(t4, {k: np.tile(v, 4) for k, v in err.items()})
     assert 0.2 < p4 / p1 < 5.0  # the same data: the same evidence, up to the small-sample terms
@@ -242,6 +246,25 @@ def test_an_attribute_with_missing_values_keeps_its_slope():
     hot = fit_hot_factor(t, ("n_v_ratio",))
     assert abs(hot.slopes["n_v_ratio"] - 0.03) < 0.006  # fitted on the 35 cars that have a value
     assert np.isfinite(hot.factor(t)).all()  # the 5 without one get the fleet's mean value
+
+
+def test_a_heavy_tailed_outlier_vehicle_does_not_hide_an_attribute_effect():
+    """The rank test over vehicle means finds an N/V effect that two cars 50 % off (a WRX-like
+    vehicle, at middling N/V) hide from least squares."""
+    from benchkit.fleet.analysis import diagnose_fleet
+
+    rng = np.random.default_rng(14)
+    t = _synthetic(36, 0.0, seed=14)
+    z = ((t["n_v_ratio"] - t["n_v_ratio"].mean()) / t["n_v_ratio"].std()).to_numpy()
+    e = 3.0 * z + rng.normal(0, 2, 36)  # 3 points per SD, as large as the EPA file's N/V effect
+    e[[0, 1]] = 50.0
+    t.loc[[0, 1], "n_v_ratio"] = float(t["n_v_ratio"].min())
+    t.loc[[0, 1], "test_vehicle_id"] = "wrx"
+    err = {"x_ftp_err_pct": e, "x_hwfet_err_pct": e, "x_bag1_err_pct": e, "x_bag3_err_pct": e}
+    p = {k: next(x["p"] for x in diagnose_fleet(t, err, k) if x["cause"] == "n_v_ratio") for k in ("rank", "ols_clustered")}
+    # significant for the rank test at the diagnosis's level (seeds 14..16 gave 2e-4 .. 6e-6);
+    # least squares sees nothing (p 0.6 .. 0.8)
+    assert p["rank"] < 0.01 and p["ols_clustered"] > 0.1
 
 
 def test_a_contrast_is_counted_in_vehicles_not_rows():

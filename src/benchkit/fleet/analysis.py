@@ -9,9 +9,14 @@ gives that many grouped folds instead.
 
 The diagnosis tests which attributes explain the baseline's held-out errors: the cold start
 (bag 1 against bag 3, the same trace hot; a t-test over test vehicles of their mean
-difference) and every attribute of :data:`~benchkit.fleet.models.ATTRIBUTES` (OLS of the FTP and
-the HWFET error on the standardised attribute, standard errors clustered by test vehicle, with
-Student's t on (vehicles - 1) degrees of freedom). p-values are Holm-corrected over the tests
+difference) and every attribute of :data:`~benchkit.fleet.models.ATTRIBUTES` against the FTP and
+the HWFET error. By default (``rank``) a Spearman rank test over test vehicles of their mean
+error against their attribute value: one observation per vehicle (its configurations are not
+independent evidence) and ranks (the errors are heavy-tailed: a generic car misses a few cars,
+the EPA file's WRX, by 35..50 %, which would dominate a least-squares test, as they would the
+fuel factor, fitted robustly for the same reason). ``ols_clustered``: OLS over cars, standard
+errors clustered by vehicle, Student's t on (vehicles - 1) degrees of freedom. Either way the
+effect is a slope in points of error per SD of the attribute. p-values are Holm-corrected over the tests
 that could be made (an attribute carried by too few vehicles is reported, not tested). The
 cause named is the significant one (adjusted p < :data:`ALPHA`) with the largest effect, the
 cold start's in points of bag-1 error, an attribute's in points of FTP or HWFET error per
@@ -131,7 +136,31 @@ def _varying_groups(x: np.ndarray, groups: np.ndarray) -> int:
     return int(np.sum(per_vehicle != vals[np.argmax(counts)]))
 
 
-def diagnose_fleet(t: pd.DataFrame, errors: dict) -> list[dict]:
+def _rank_over_vehicles(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[float, float, str]:
+    """Spearman's rank correlation of the vehicles' mean error with their mean attribute value
+    (one observation per test vehicle); effect: the least-squares slope of the same vehicle
+    means per SD of the attribute [points of error]."""
+    m = pd.DataFrame({"x": x, "y": y, "g": groups}).groupby("g").mean()
+    z = (m["x"] - m["x"].mean()) / m["x"].std(ddof=0)
+    slope = float(np.polyfit(z, m["y"], 1)[0])
+    return slope, float(stats.spearmanr(m["x"], m["y"]).pvalue), ("Spearman rank test of the {target} error "
+                                                                    "on {col}, vehicle means (effect per SD)")
+
+
+def _ols_clustered(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[float, float, str]:
+    """OLS of the error on the standardised attribute over cars, standard errors clustered by
+    test vehicle, Student's t on (vehicles - 1) degrees of freedom [points of error per SD]."""
+    z = (x - x.mean()) / x.std()
+    fit = sm.OLS(y, np.column_stack([np.ones(len(y)), z])).fit(cov_type="cluster", cov_kwds={"groups": groups},
+                                                               use_t=True)
+    return float(fit.params[1]), float(fit.pvalues[1]), "OLS of the {target} error on {col} (per SD), SE clustered by test vehicle"
+
+
+#: how an attribute is tested against the held-out errors (``analyse(attribute_test=...)``)
+ATTRIBUTE_TESTS = {"rank": _rank_over_vehicles, "ols_clustered": _ols_clustered}
+
+
+def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank") -> list[dict]:
     """The tests of the module docstring on the baseline's held-out errors [%]."""
     t = with_attributes(t)
     groups = group_codes(t)
@@ -156,12 +185,9 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict) -> list[dict]:
                               f">= {MIN_VARYING_GROUPS} of >= {MIN_GROUPS})", "effect_pct": 0.0, "p": 1.0,
                               "n": int(ok.sum()), "groups": n_groups, "testable": False})
                 continue
-            z = (x[ok] - x[ok].mean()) / x[ok].std()
-            fit = sm.OLS(y[ok], np.column_stack([np.ones(ok.sum()), z])).fit(
-                cov_type="cluster", cov_kwds={"groups": groups[ok]}, use_t=True)
-            tests.append({"cause": attr, "target": target, "evidence": f"OLS of the {target} error on {col} "
-                          "(per SD), SE clustered by test vehicle", "effect_pct": float(fit.params[1]),
-                          "p": float(fit.pvalues[1]), "n": int(ok.sum()), "groups": n_groups})
+            effect, p, how = ATTRIBUTE_TESTS[attribute_test](x[ok], y[ok], groups[ok])
+            tests.append({"cause": attr, "target": target, "evidence": how.format(target=target, col=col),
+                          "effect_pct": effect, "p": p, "n": int(ok.sum()), "groups": n_groups})
     family = [x for x in tests if x.get("testable", True)]
     adj = multipletests([x["p"] for x in family], method="holm")[1] if family else []
     for x, a in zip(family, adj):
@@ -184,15 +210,18 @@ def choose_extensions(tests: list[dict]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _chosen_on(tr: pd.DataFrame) -> tuple[str, ...]:
+def _chosen_on(tr: pd.DataFrame, attribute_test: str = "rank") -> tuple[str, ...]:
     """The diagnosis run on ``tr`` alone (inner grouped folds): the extensions it chooses."""
     inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
     base, _ = cross_validate(tr, inner, lambda _: ())
-    return choose_extensions(diagnose_fleet(tr, base))
+    return choose_extensions(diagnose_fleet(tr, base, attribute_test))
 
 
-def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0) -> FleetAnalysis:
-    """Cross-validated baseline, diagnosis, and the extended model (module docstring)."""
+def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_test: str = "rank") -> FleetAnalysis:
+    """Cross-validated baseline, diagnosis, and the extended model (module docstring);
+    ``attribute_test`` names a test of :data:`ATTRIBUTE_TESTS`."""
+    if attribute_test not in ATTRIBUTE_TESTS:
+        raise ValueError(f"attribute test {attribute_test!r}: one of {sorted(ATTRIBUTE_TESTS)}")
     t = with_attributes(results.reset_index(drop=True))
     reasons = implausible_for_a_conventional_car(t)
     left_out = t[reasons != ""].assign(excluded_reason=reasons[reasons != ""])
@@ -204,7 +233,7 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0) -> FleetAnal
         raise ValueError(f"k_folds = {k_folds}: 0 (leave one test vehicle out) or at least 2 grouped folds")
     folds = grouped_folds(group_codes(t), k_folds, seed)
     base, base_params = cross_validate(t, folds, lambda _: ())
-    tests = diagnose_fleet(t, base)
+    tests = diagnose_fleet(t, base, attribute_test)
     sig = [x for x in tests if x["significant"]]
     cause = max(sig, key=lambda x: abs(x["effect_pct"]))["cause"] if sig else "none"
     exts = choose_extensions(tests)
@@ -214,7 +243,7 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0) -> FleetAnal
         out[name.replace("x_", "baseline_", 1)] = v
     ext_params, description = [], ""
     if exts:
-        ext_cols, ext_params = cross_validate(t, folds, _chosen_on)
+        ext_cols, ext_params = cross_validate(t, folds, lambda tr: _chosen_on(tr, attribute_test))
         for name, v in ext_cols.items():
             out[name.replace("x_", "extended_", 1)] = v
         description = fit_model(t, exts).describe()
@@ -222,7 +251,7 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0) -> FleetAnal
     summary = {"cars": len(t), "test_vehicles": int(folds.size and group_codes(t).max() + 1),
                "folds": int(len(np.unique(folds))), "cv": "leave one test vehicle out" if k_folds == 0 or
                len(np.unique(folds)) == group_codes(t).max() + 1 else f"{k_folds} folds grouped by test vehicle",
-               "baseline_params": base_params, "extension_params": ext_params, "extensions": list(exts),
+               "attribute_test": attribute_test, "baseline_params": base_params, "extension_params": ext_params, "extensions": list(exts),
                "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
                "final_model": fit_model(t, exts).params if exts else fit_model(t).params,
                "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records")}

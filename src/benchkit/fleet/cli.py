@@ -26,6 +26,7 @@ def fleet_cmd(
     scheduler: Optional[str] = SCHEDULER,
     folds: int = typer.Option(0, "--folds", min=0, help="Cross-validation folds grouped by test vehicle; 0: leave one test vehicle out."),
     out: Path = typer.Option(Path("processed/fleet"), "--out", help="Where results, the analysis and plots go."),
+    attribute_test: str = typer.Option("rank", "--attribute-test", help="How attributes are tested: rank (Spearman over test-vehicle means) or ols_clustered."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object: a record per car and the summary."),
 ) -> None:
     """Forecast FTP-75 (per bag, EPA-weighted) and HWFET for every car; name what explains the errors."""
@@ -62,7 +63,7 @@ def fleet_cmd(
     if folds == 1:
         fail(InputError(table, "--folds 1 leaves nothing to train on: give 0 (leave one test vehicle out) or >= 2"))
     try:
-        a = analyse(ok, k_folds=folds)
+        a = analyse(ok, k_folds=folds, attribute_test=attribute_test)
     except ValueError as exc:
         fail(InputError(table, str(exc)))
     folder = out / table.stem
