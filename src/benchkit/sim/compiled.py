@@ -98,7 +98,8 @@ def _prefer_fork_safe_threads() -> None:
     import numba
     from numba.np.ufunc import parallel
 
-    if numba.config.THREADING_LAYER == "default" and not parallel._is_initialized:
+    started = getattr(parallel, "_is_initialized", True)  # numba's private flag; if it goes, leave the layer alone
+    if numba.config.THREADING_LAYER == "default" and not started:
         numba.config.THREADING_LAYER = "forksafe"
 
 
