@@ -174,6 +174,23 @@ def test_fleet_command_on_real_cars(processed, tmp_path):
     # every forecast is a real car's fuel economy, not a wild number (generic engine: within 40 %)
     assert all(abs(c["baseline_hwfet_err_pct"]) < 40 for c in out["cars"])
     assert (tmp_path / "out" / "six" / "forecast_vs_measured.png").read_bytes()[:4] == b"\x89PNG"
+    # the fitted model of this run, frozen, on three of the cars as "another table": nothing fitted
+    _epa().iloc[[0, 6, 18]].to_csv(tmp_path / "three.csv", index=False)
+    r2 = CliRunner().invoke(app, ["fleet", str(tmp_path / "three.csv"), "--processed", str(processed), "--folds", "0",
+                                  "--out", str(tmp_path / "out"), "--json",
+                                  "--model-from", str(tmp_path / "out" / "six" / "analysis.json")])
+    assert r2.exit_code == 0, r2.output
+    out2 = json.loads(r2.stdout)
+    model = out["model"]
+    assert out2["frozen"]["model"] == model and out2["frozen"]["cars"] == 3
+    for c in out2["cars"]:  # a forecast and its error per car, against the car's own measurement
+        assert c["frozen_hwfet_mpg"] > 0
+        assert c["frozen_hwfet_err_pct"] == pytest.approx(100 * (c["frozen_hwfet_mpg"] / c["hwfet_mpg"] - 1))
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"model": {"format": "benchkit-fleet-model/1", "extensions": ["warp_drive"]}}')
+    r3 = CliRunner().invoke(app, ["fleet", str(tmp_path / "three.csv"), "--processed", str(processed),
+                                  "--out", str(tmp_path / "out"), "--model-from", str(bad)])
+    assert r3.exit_code != 0 and "bad.json" in r3.output and "warp_drive" in r3.output
 
 
 def test_fleet_gives_the_same_cars_on_every_backend(processed):
@@ -265,6 +282,26 @@ def test_a_heavy_tailed_outlier_vehicle_does_not_hide_an_attribute_effect():
     # significant for the rank test at the diagnosis's level (seeds 14..16 gave 2e-4 .. 6e-6);
     # least squares sees nothing (p 0.6 .. 0.8)
     assert p["rank"] < 0.01 and p["ols_clustered"] > 0.1
+
+
+def test_a_frozen_model_forecasts_other_cars_without_fitting():
+    """Fitted on one fleet, saved, read back and applied to another fleet of the same truth: the
+    record round-trips to the same forecasts, and on the new cars the hot errors are the noise."""
+    from benchkit.fleet.analysis import score_frozen
+    from benchkit.fleet.models import FleetModel
+
+    a = analyse(_synthetic(40, cold_penalty=0.15, seed=15, nv_effect=0.03))
+    model = FleetModel.from_dict(json.loads(json.dumps(a.summary["model"])))
+    other = _synthetic(30, cold_penalty=0.15, seed=16, nv_effect=0.03)
+    table, s = score_frozen(other, model)
+    assert s["cars"] == 30 and set(model.extensions) == {"cold_start", "n_v_ratio"}
+    # 2 % noise per measurement: the median |error| of a correct model is about 1.35 % (0.67 SD)
+    assert s["frozen_hwfet_median_abs_err_pct"] < 2.5
+    base = score_frozen(other, FleetModel.from_dict({**a.summary["model"], "extensions": [], "slopes": {}, "x0": {},
+                                                     "cold": {}}))[1]
+    assert s["frozen_hwfet_median_abs_err_pct"] < 0.6 * base["frozen_hwfet_median_abs_err_pct"]
+    with pytest.raises(ValueError, match="format"):
+        FleetModel.from_dict({"extensions": []})
 
 
 def test_a_contrast_is_counted_in_vehicles_not_rows():

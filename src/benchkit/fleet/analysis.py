@@ -43,6 +43,7 @@ from statsmodels.stats.multitest import multipletests
 from benchkit.fleet.models import (
     ATTRIBUTES,
     EXTENSIONS,
+    FleetModel,
     Prediction,
     fit_model,
     with_attributes,
@@ -241,19 +242,21 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
     out["fold"] = folds
     for name, v in base.items():
         out[name.replace("x_", "baseline_", 1)] = v
-    ext_params, description = [], ""
+    ext_params = []
     if exts:
         ext_cols, ext_params = cross_validate(t, folds, lambda tr: _chosen_on(tr, attribute_test))
         for name, v in ext_cols.items():
             out[name.replace("x_", "extended_", 1)] = v
-        description = fit_model(t, exts).describe()
     chosen = [tuple(p["extensions"]) for p in ext_params]
-    summary = {"cars": len(t), "test_vehicles": int(folds.size and group_codes(t).max() + 1),
-               "folds": int(len(np.unique(folds))), "cv": "leave one test vehicle out" if k_folds == 0 or
-               len(np.unique(folds)) == group_codes(t).max() + 1 else f"{k_folds} folds grouped by test vehicle",
-               "attribute_test": attribute_test, "baseline_params": base_params, "extension_params": ext_params, "extensions": list(exts),
+    final = fit_model(t, exts)  # on every scored car: the model to use on other cars (score_frozen)
+    n_groups = int(group_codes(t).max() + 1)
+    summary = {"cars": len(t), "test_vehicles": n_groups, "folds": int(len(np.unique(folds))),
+               "cv": ("leave one test vehicle out" if len(np.unique(folds)) == n_groups
+                      else f"{k_folds} folds grouped by test vehicle"),
+               "attribute_test": attribute_test, "baseline_params": base_params, "extension_params": ext_params,
+               "extensions": list(exts),
                "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
-               "final_model": fit_model(t, exts).params if exts else fit_model(t).params,
+               "final_model": final.params, "model": final.to_dict(),
                "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records")}
     for model in ("baseline", "extended"):
         for cyc in ("ftp", "hwfet", "bag1"):
@@ -262,8 +265,31 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
                 e = np.abs(out[col].dropna())
                 summary[f"{model}_{cyc}_median_abs_err_pct"] = float(np.median(e))
                 summary[f"{model}_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))
-    return FleetAnalysis(table=out, tests=tests, cause=cause, extension=description, extensions=exts, summary=summary)
+    return FleetAnalysis(table=out, tests=tests, cause=cause, extension=final.describe(), extensions=exts,
+                         summary=summary)
+
+
+def score_frozen(results: pd.DataFrame, model: FleetModel) -> tuple[pd.DataFrame, dict]:
+    """Every car of ``results`` forecast with a model fitted elsewhere (nothing fitted here):
+    the per-car table (``frozen_*`` columns) and the summary's median / 90th-percentile errors.
+
+    The honest test of a fleet model: fitted on one table (``analysis.json``'s ``model``), judged
+    on the cars of another. Hybrid-like cars are left out as in :func:`analyse`.
+    """
+    t = with_attributes(results.reset_index(drop=True))
+    reasons = implausible_for_a_conventional_car(t)
+    t = t[reasons == ""].reset_index(drop=True)
+    out = t[["row", "make", "model", "test_vehicle_id"]].copy()
+    for name, v in _errors(model.predict(t), t, "frozen").items():
+        out[name] = v
+    summary = {"cars": len(t), "model": model.to_dict(), "description": model.describe() or "baseline"}
+    for cyc in ("ftp", "hwfet", "bag1"):
+        e = np.abs(out[f"frozen_{cyc}_err_pct"].dropna())
+        if len(e):
+            summary[f"frozen_{cyc}_median_abs_err_pct"] = float(np.median(e))
+            summary[f"frozen_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))
+    return out, summary
 
 
 __all__ = ["ALPHA", "EXTENSIONS", "FleetAnalysis", "analyse", "choose_extensions", "cross_validate",
-           "diagnose_fleet", "grouped_folds", "implausible_for_a_conventional_car"]
+           "diagnose_fleet", "grouped_folds", "implausible_for_a_conventional_car", "score_frozen"]

@@ -27,6 +27,7 @@ def fleet_cmd(
     folds: int = typer.Option(0, "--folds", min=0, help="Cross-validation folds grouped by test vehicle; 0: leave one test vehicle out."),
     out: Path = typer.Option(Path("processed/fleet"), "--out", help="Where results, the analysis and plots go."),
     attribute_test: str = typer.Option("rank", "--attribute-test", help="How attributes are tested: rank (Spearman over test-vehicle means) or ols_clustered."),
+    model_from: Optional[Path] = typer.Option(None, "--model-from", help="analysis.json of an earlier run on another table: also forecast these cars with that fitted model, fitting nothing here."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object: a record per car and the summary."),
 ) -> None:
     """Forecast FTP-75 (per bag, EPA-weighted) and HWFET for every car; name what explains the errors."""
@@ -46,6 +47,7 @@ def fleet_cmd(
     try:
         ft = read_fleet(table)
         art = find_default_artefact(processed, campaign, version)
+        frozen_model = _read_model(model_from) if model_from is not None else None
     except InputError as exc:
         fail(exc)
     for r in ft.refused:
@@ -66,6 +68,13 @@ def fleet_cmd(
         a = analyse(ok, k_folds=folds, attribute_test=attribute_test)
     except ValueError as exc:
         fail(InputError(table, str(exc)))
+    frozen = None
+    if frozen_model is not None:
+        from benchkit.fleet.analysis import score_frozen
+
+        frozen_table, frozen = score_frozen(ok, frozen_model)
+        frozen["fitted_on"] = str(model_from)
+        a.table = a.table.merge(frozen_table.drop(columns=["make", "model", "test_vehicle_id"]), on="row", how="left")
     folder = out / table.stem
     atomic_write_parquet(folder / "results.parquet", a.table)
     top = next((x for x in a.tests if x["cause"] == a.cause), None)
@@ -76,7 +85,7 @@ def fleet_cmd(
     summary = {"table": str(table), "map": {"campaign": art.maps.campaign, "version": art.version},
                "cause": a.cause, "extension": a.extension, "tests": a.tests, **a.summary,
                "refused_rows": ft.refused, "failed_cars": failed[["row", "test_vehicle_id", "error"]].to_dict("records"),
-               "plots": [str(p) for p in plots]}
+               "plots": [str(p) for p in plots], **({"frozen": frozen} if frozen else {})}
     atomic_write_json(folder / "analysis.json", summary)
     s = a.summary
     err(f"{s['cars']} cars scored ({len(s['left_out'])} left out as implausible for a conventional car, "
@@ -96,9 +105,34 @@ def fleet_cmd(
         err(f"  extended model: {a.extension}")
         chosen = ", ".join(f"{k} in {v}" for k, v in s["extensions_chosen_in_folds"].items())
         err(f"  chosen again on the training cars of each fold (nested): {chosen} of {s['folds']} folds")
+    if frozen and "frozen_ftp_median_abs_err_pct" in frozen:
+        err(f"  frozen model from {model_from} (fitted there, nothing fitted here; {frozen['description']}): "
+            f"FTP |error| median {frozen['frozen_ftp_median_abs_err_pct']:.1f} %, 90th pct "
+            f"{frozen['frozen_ftp_p90_abs_err_pct']:.1f} %; HWFET median {frozen['frozen_hwfet_median_abs_err_pct']:.1f} %, "
+            f"90th pct {frozen['frozen_hwfet_p90_abs_err_pct']:.1f} %")
     for x in s["left_out"]:
         err(f"  left out {x['test_vehicle_id']} ({x['make']} {x['model']}): {x['excluded_reason']}")
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")
     if as_json:
         emit_json({**summary, "cars": a.table.to_dict("records"), "cars_scored": s["cars"]})
 
+
+
+def _read_model(path: Path):
+    """The fitted fleet model of an earlier run's ``analysis.json`` (its ``model``), or of a bare
+    model record; InputError naming the file and what is wrong."""
+    import json
+
+    from benchkit.fleet.models import FleetModel
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(path, "model file not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"not JSON: {exc}") from None
+    record = doc.get("model", doc) if isinstance(doc, dict) else doc
+    try:
+        return FleetModel.from_dict(record)
+    except ValueError as exc:
+        raise InputError(path, str(exc)) from None

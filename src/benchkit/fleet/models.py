@@ -40,6 +40,7 @@ COLD_W, HOT_W = 0.43, 0.57  # EPA's FTP composite weights of the cold- and hot-s
 HOT = (("hwfet_fuel_l", "hwfet_km", "hwfet_mpg"), ("bag2_fuel_l", "bag2_km", "ftp_bag2_mpg"),
        ("bag3_fuel_l", "bag3_km", "ftp_bag3_mpg"))
 HUBER_T = 1.345  # statsmodels' default: 95 % efficiency at normal errors
+MODEL_FORMAT = "benchkit-fleet-model/1"
 
 _AWD_WORDS = re.compile(r"\b(?:AWD|4WD|4X4|ALL[- ]WHEEL)\b", re.IGNORECASE)
 _AWD_CODES = {"A", "4", "P"}  # EPA drive-system codes: All-wheel, 4-wheel, Part-time 4WD
@@ -218,6 +219,32 @@ class FleetModel:
 
     def describe(self) -> str:
         return "; ".join(EXTENSIONS[e].describe(self.params) for e in self.extensions)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready record that :meth:`from_dict` reads back (``analysis.json``'s ``model``)."""
+        return {"format": MODEL_FORMAT, "extensions": list(self.extensions), "b0": self.hot.b0,
+                "slopes": dict(self.hot.slopes), "x0": dict(self.hot.x0), "cold": dict(self.cold)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FleetModel":
+        """The model of a :meth:`to_dict` record; ValueError naming what is wrong."""
+        if not isinstance(d, dict) or d.get("format") != MODEL_FORMAT:
+            raise ValueError(f"not a fleet model record (expected format {MODEL_FORMAT!r})")
+        try:
+            exts = tuple(str(e) for e in d["extensions"])
+            unknown = [e for e in exts if e not in EXTENSIONS]
+            if unknown:
+                raise ValueError(f"unknown extension(s) {unknown}; known: {sorted(EXTENSIONS)}")
+            slopes = {str(c): float(b) for c, b in d["slopes"].items()}
+            x0 = {str(c): float(v) for c, v in d["x0"].items()}
+            if set(slopes) != set(x0):
+                raise ValueError("slopes and x0 name different columns")
+            cold = {str(k): float(v) for k, v in d["cold"].items()}
+            if cold and cold.get("tau_s") not in TAUS_S:
+                raise ValueError(f"cold-start tau {cold.get('tau_s')} s is not one of {TAUS_S}")
+            return cls(exts, HotFactor(float(d["b0"]), slopes, x0), cold)
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"fleet model record incomplete or malformed: {exc!r}") from None
 
 
 def fit_model(t: pd.DataFrame, extensions: tuple[str, ...] = ()) -> FleetModel:
