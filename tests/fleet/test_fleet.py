@@ -76,7 +76,7 @@ def _synthetic(n: int, cold_penalty: float, seed: int, nv_effect: float = 0.0, p
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_cold_start_is_named_and_the_extension_gains(seed):
-    a = analyse(_synthetic(40, cold_penalty=0.15, seed=seed))
+    a = analyse(_synthetic(40, cold_penalty=0.15, seed=seed), k_folds=5)  # 5 folds: fast; LOGO below
     assert a.cause == "cold_start"
     s = a.summary
     # the 15 % bag-1 excess is what the extension models: held-out bag-1 error at least halved
@@ -89,7 +89,7 @@ def test_an_attribute_effect_is_named_and_extended_nested():
     """A 3 %-per-unit N/V effect on the hot fuel (the size the EPA file shows): n_v_ratio is
     significant, the extended model uses it in every fold (chosen again on each fold's training
     cars), and the held-out HWFET error (no cold start in it) is at least halved."""
-    a = analyse(_synthetic(40, cold_penalty=0.15, seed=5, nv_effect=0.03))
+    a = analyse(_synthetic(40, cold_penalty=0.15, seed=5, nv_effect=0.03), k_folds=5)
     nv = [x for x in a.tests if x["cause"] == "n_v_ratio"]
     assert all(x["significant"] and x["effect_pct"] > 0 for x in nv)
     assert a.extensions == ("cold_start", "n_v_ratio") and a.cause == "cold_start"
@@ -119,11 +119,11 @@ def test_an_attribute_carried_by_two_vehicles_is_not_tested():
     t = _synthetic(40, 0.1, seed=7)
     t.loc[:3, "cylinders"] = 3  # four rows (configurations) of two test vehicles
     t.loc[:3, "test_vehicle_id"] = ["idA", "idA", "idB", "idB"]
-    a = analyse(t)
+    a = analyse(t, k_folds=5)
     cyl = [x for x in a.tests if x["cause"] == "cylinders"]
     assert cyl and all(x["p"] == 1.0 and "not testable" in x["evidence"] for x in cyl)
     t.loc[4:5, "cylinders"] = 3  # a third vehicle with 3 cylinders: now it is tested
-    assert all(x["testable"] and "not testable" not in x["evidence"] for x in analyse(t).tests
+    assert all(x["testable"] and "not testable" not in x["evidence"] for x in analyse(t, k_folds=5).tests
                if x["cause"] == "cylinders")
 
 
@@ -147,14 +147,14 @@ def test_awd_from_code_or_model_name():
 
 
 def test_no_cause_on_clean_data():
-    a = analyse(_synthetic(40, cold_penalty=0.0, seed=3))
+    a = analyse(_synthetic(40, cold_penalty=0.0, seed=3), k_folds=5)
     assert a.cause == "none" and a.extension == ""
 
 
 def test_hybrid_like_cars_are_left_out_with_a_reason():
     t = _synthetic(30, 0.1, seed=4)
     t.loc[0, "ftp_bag2_mpg"] = 2.0 * t.loc[0, "ftp_bag3_mpg"]
-    a = analyse(t)
+    a = analyse(t, k_folds=5)
     assert a.summary["cars"] == 29 and "hybrid" in a.summary["left_out"][0]["excluded_reason"]
 
 
@@ -290,7 +290,7 @@ def test_a_frozen_model_forecasts_other_cars_without_fitting():
     from benchkit.fleet.analysis import score_frozen
     from benchkit.fleet.models import FleetModel
 
-    a = analyse(_synthetic(40, cold_penalty=0.15, seed=15, nv_effect=0.03))
+    a = analyse(_synthetic(40, cold_penalty=0.15, seed=15, nv_effect=0.03), k_folds=5)
     model = FleetModel.from_dict(json.loads(json.dumps(a.summary["model"])))
     other = _synthetic(30, cold_penalty=0.15, seed=16, nv_effect=0.03)
     table, s = score_frozen(other, model)
