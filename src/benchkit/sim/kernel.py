@@ -140,9 +140,9 @@ def _loss_bound(L, SHI, KLO, b, s0, s1, w, i, u, mode, j, v, dt):
 def _loss(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm):
     """CVT torque loss [N·m] (Eq. 43-45, the lookup's rules 1-5), ``blend`` between the bounds.
 
-    The map's arrays come one by one, not in the ``mp`` tuple: an array taken out of a tuple is
-    a new reference, and numba's reference counting (an atomic compare-and-swap loop per
-    increment and decrement) then cost two thirds of the time loop (perf).
+    The map's arrays come one by one, not in the ``mp`` tuple, and as views without reference
+    counting (:func:`_borrowed`): an array taken out of a tuple or handed to a function is
+    counted up and down by numba with atomic instructions, about half of the time loop (perf).
     """
     if ratio != ratio or speed_rpm != speed_rpm or torque_nm != torque_nm:
         return math.nan
