@@ -44,6 +44,8 @@ def fleet_cmd(
     from benchkit.maps.artefact import find_default_artefact
     from benchkit.maps.lookup import MapLookup
 
+    if folds == 1:
+        fail(InputError(table, "--folds 1 leaves nothing to train on: give 0 (leave one test vehicle out) or >= 2"))
     try:
         ft = read_fleet(table)
         art = find_default_artefact(processed, campaign, version)
@@ -62,8 +64,6 @@ def fleet_cmd(
         err(f"car {r['test_vehicle_id']} ({r['make']} {r['model']}) failed: {r['error']}")
     merged = ft.rows.merge(res.drop(columns=["make", "model", "test_vehicle_id"]), on="row")
     ok = merged[merged["error"] == ""]
-    if folds == 1:
-        fail(InputError(table, "--folds 1 leaves nothing to train on: give 0 (leave one test vehicle out) or >= 2"))
     try:
         a = analyse(ok, k_folds=folds, attribute_test=attribute_test)
     except ValueError as exc:
@@ -115,7 +115,6 @@ def fleet_cmd(
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")
     if as_json:
         emit_json({**summary, "cars": a.table.to_dict("records"), "cars_scored": s["cars"]})
-
 
 
 def _read_model(path: Path):
