@@ -89,6 +89,26 @@ class FleetAnalysis:
     summary: dict = field(default_factory=dict)
 
 
+def _scorable(results: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(cars to fit and score, with the attribute columns; hybrid-like cars left out, with their reason)."""
+    t = with_attributes(results.reset_index(drop=True))
+    reasons = implausible_for_a_conventional_car(t)
+    left_out = t[reasons != ""].assign(excluded_reason=reasons[reasons != ""])
+    return t[reasons == ""].reset_index(drop=True), left_out
+
+
+def _abs_error_summary(out: pd.DataFrame, prefix: str) -> dict:
+    """Median and 90th percentile of the |error| columns ``<prefix>_<cycle>_err_pct`` that have values."""
+    summary = {}
+    for cyc in ("ftp", "hwfet", "bag1"):
+        col = f"{prefix}_{cyc}_err_pct"
+        if col in out and out[col].notna().any():
+            e = np.abs(out[col].dropna())
+            summary[f"{prefix}_{cyc}_median_abs_err_pct"] = float(np.median(e))
+            summary[f"{prefix}_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))
+    return summary
+
+
 def group_codes(t: pd.DataFrame) -> np.ndarray:
     """0..G-1 per car, one code per ``test_vehicle_id``."""
     return pd.factorize(t["test_vehicle_id"].astype(str))[0]
@@ -223,16 +243,14 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
     ``attribute_test`` names a test of :data:`ATTRIBUTE_TESTS`."""
     if attribute_test not in ATTRIBUTE_TESTS:
         raise ValueError(f"attribute test {attribute_test!r}: one of {sorted(ATTRIBUTE_TESTS)}")
-    t = with_attributes(results.reset_index(drop=True))
-    reasons = implausible_for_a_conventional_car(t)
-    left_out = t[reasons != ""].assign(excluded_reason=reasons[reasons != ""])
-    t = t[reasons == ""].reset_index(drop=True)
-    n_vehicles = int(t["test_vehicle_id"].nunique())
-    if n_vehicles < 2:
-        raise ValueError(f"{n_vehicles} test vehicle(s) left to score: cross-validation by vehicle needs at least 2")
+    t, left_out = _scorable(results)
+    groups = group_codes(t)
+    n_groups = int(groups.max() + 1) if len(t) else 0
+    if n_groups < 2:
+        raise ValueError(f"{n_groups} test vehicle(s) left to score: cross-validation by vehicle needs at least 2")
     if k_folds == 1 or k_folds < 0:
         raise ValueError(f"k_folds = {k_folds}: 0 (leave one test vehicle out) or at least 2 grouped folds")
-    folds = grouped_folds(group_codes(t), k_folds, seed)
+    folds = grouped_folds(groups, k_folds, seed)
     base, base_params = cross_validate(t, folds, lambda _: ())
     tests = diagnose_fleet(t, base, attribute_test)
     sig = [x for x in tests if x["significant"]]
@@ -249,7 +267,6 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
             out[name.replace("x_", "extended_", 1)] = v
     chosen = [tuple(p["extensions"]) for p in ext_params]
     final = fit_model(t, exts)  # on every scored car: the model to use on other cars (score_frozen)
-    n_groups = int(group_codes(t).max() + 1)
     summary = {"cars": len(t), "test_vehicles": n_groups, "folds": int(len(np.unique(folds))),
                "cv": ("leave one test vehicle out" if len(np.unique(folds)) == n_groups
                       else f"{k_folds} folds grouped by test vehicle"),
@@ -258,13 +275,7 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
                "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
                "final_model": final.params, "model": final.to_dict(),
                "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records")}
-    for model in ("baseline", "extended"):
-        for cyc in ("ftp", "hwfet", "bag1"):
-            col = f"{model}_{cyc}_err_pct"
-            if col in out and out[col].notna().any():
-                e = np.abs(out[col].dropna())
-                summary[f"{model}_{cyc}_median_abs_err_pct"] = float(np.median(e))
-                summary[f"{model}_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))
+    summary |= _abs_error_summary(out, "baseline") | _abs_error_summary(out, "extended")
     return FleetAnalysis(table=out, tests=tests, cause=cause, extension=final.describe(), extensions=exts,
                          summary=summary)
 
@@ -276,19 +287,12 @@ def score_frozen(results: pd.DataFrame, model: FleetModel) -> tuple[pd.DataFrame
     The honest test of a fleet model: fitted on one table (``analysis.json``'s ``model``), judged
     on the cars of another. Hybrid-like cars are left out as in :func:`analyse`.
     """
-    t = with_attributes(results.reset_index(drop=True))
-    reasons = implausible_for_a_conventional_car(t)
-    t = t[reasons == ""].reset_index(drop=True)
+    t, _ = _scorable(results)
     out = t[["row", "make", "model", "test_vehicle_id"]].copy()
     for name, v in _errors(model.predict(t), t, "frozen").items():
         out[name] = v
     summary = {"cars": len(t), "model": model.to_dict(), "description": model.describe() or "baseline"}
-    for cyc in ("ftp", "hwfet", "bag1"):
-        e = np.abs(out[f"frozen_{cyc}_err_pct"].dropna())
-        if len(e):
-            summary[f"frozen_{cyc}_median_abs_err_pct"] = float(np.median(e))
-            summary[f"frozen_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))
-    return out, summary
+    return out, summary | _abs_error_summary(out, "frozen")
 
 
 __all__ = ["ALPHA", "EXTENSIONS", "FleetAnalysis", "analyse", "choose_extensions", "cross_validate",

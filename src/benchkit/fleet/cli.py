@@ -93,9 +93,7 @@ def fleet_cmd(
         f"{s['cv']}")
     for model in ("baseline", "extended"):
         if f"{model}_ftp_median_abs_err_pct" in s:
-            err(f"  {model:8s}: FTP |error| median {s[f'{model}_ftp_median_abs_err_pct']:.1f} %, 90th pct "
-                f"{s[f'{model}_ftp_p90_abs_err_pct']:.1f} %; HWFET median {s[f'{model}_hwfet_median_abs_err_pct']:.1f} %, "
-                f"90th pct {s[f'{model}_hwfet_p90_abs_err_pct']:.1f} %")
+            err(f"  {model:8s}: {_errors_line(s, model)}")
     err(f"  cause: {a.cause}" + (f" ({top['evidence']}: {top['effect_pct']:+.1f} %, Holm p = {top['p_holm']:.2g})" if top else ""))
     for x in a.tests:
         if x["significant"] and x["cause"] != a.cause:
@@ -107,14 +105,18 @@ def fleet_cmd(
         err(f"  chosen again on the training cars of each fold (nested): {chosen} of {s['folds']} folds")
     if frozen and "frozen_ftp_median_abs_err_pct" in frozen:
         err(f"  frozen model from {model_from} (fitted there, nothing fitted here; {frozen['description']}): "
-            f"FTP |error| median {frozen['frozen_ftp_median_abs_err_pct']:.1f} %, 90th pct "
-            f"{frozen['frozen_ftp_p90_abs_err_pct']:.1f} %; HWFET median {frozen['frozen_hwfet_median_abs_err_pct']:.1f} %, "
-            f"90th pct {frozen['frozen_hwfet_p90_abs_err_pct']:.1f} %")
+            f"{_errors_line(frozen, 'frozen')}")
     for x in s["left_out"]:
         err(f"  left out {x['test_vehicle_id']} ({x['make']} {x['model']}): {x['excluded_reason']}")
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")
     if as_json:
         emit_json({**summary, "cars": a.table.to_dict("records"), "cars_scored": s["cars"]})
+
+
+def _errors_line(summary: dict, prefix: str) -> str:
+    return (f"FTP |error| median {summary[f'{prefix}_ftp_median_abs_err_pct']:.1f} %, 90th pct "
+            f"{summary[f'{prefix}_ftp_p90_abs_err_pct']:.1f} %; HWFET median "
+            f"{summary[f'{prefix}_hwfet_median_abs_err_pct']:.1f} %, 90th pct {summary[f'{prefix}_hwfet_p90_abs_err_pct']:.1f} %")
 
 
 def _read_model(path: Path):

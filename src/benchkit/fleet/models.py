@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 import statsmodels.api as sm
 
-from benchkit.fleet.run import L100KM_MPG, TAUS_S
+from benchkit.fleet.run import L100KM_MPG, TAUS_S, mpg
 
 COLD_W, HOT_W = 0.43, 0.57  # EPA's FTP composite weights of the cold- and hot-start UDDS
 #: the hot measurements the fuel factor is fitted on: (forecast fuel, distance, measured mpg)
@@ -82,10 +82,6 @@ def measured_fuel_l(mpg, km):
     return km * L100KM_MPG / (100.0 * mpg)
 
 
-def _mpg(fuel_l, km):
-    return L100KM_MPG * km / (100.0 * fuel_l)
-
-
 @dataclass
 class Prediction:
     """Per-car forecasts [mpg] of one fitted model."""
@@ -106,8 +102,8 @@ def predict(t: pd.DataFrame, factor, p_cold: float = 0.0, tau_s: float = 100.0) 
     b3 = f * t["bag3_fuel_l"].to_numpy()
     d1, d2, d3 = (t[f"bag{k}_km"].to_numpy() for k in (1, 2, 3))
     fc = COLD_W * (b1 + b2) / (d1 + d2) + HOT_W * (b3 + b2) / (d3 + d2)  # L/km, EPA's weighting
-    return Prediction(_mpg(b1, d1), _mpg(b2, d2), _mpg(b3, d3), L100KM_MPG / (100.0 * fc),
-                      _mpg(f * t["hwfet_fuel_l"].to_numpy(), t["hwfet_km"].to_numpy()))
+    return Prediction(mpg(b1, d1), mpg(b2, d2), mpg(b3, d3), L100KM_MPG / (100.0 * fc),
+                      mpg(f * t["hwfet_fuel_l"].to_numpy(), t["hwfet_km"].to_numpy()))
 
 
 @dataclass
@@ -131,9 +127,9 @@ def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = ()) -> HotFactor:
     """Huber fit of log(measured / forecast fuel) over HWFET and bags 2, 3 on ``columns``
     (on the cars that have a value of every column; a constant column gets no slope)."""
     ys, xs = [], []
-    for fuel, km, mpg in HOT:
-        b = t.dropna(subset=[mpg, *columns])
-        ys.append(np.log(measured_fuel_l(b[mpg], b[km]).to_numpy() / b[fuel].to_numpy()))
+    for fuel, km, measured in HOT:
+        b = t.dropna(subset=[measured, *columns])
+        ys.append(np.log(measured_fuel_l(b[measured], b[km]).to_numpy() / b[fuel].to_numpy()))
         xs.append(b[list(columns)].to_numpy(float).reshape(len(b), len(columns)))
     y, x = np.concatenate(ys), np.vstack(xs)
     x0 = x.mean(axis=0)

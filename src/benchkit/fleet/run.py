@@ -95,6 +95,6 @@ def run_fleet(rows: list[dict], lookup, backend: Backend, *, defaults: GenericDe
     return out
 
 
-def mpg(fuel_l: float, km: float) -> float:
-    """Fuel economy [mpg] from fuel [L] and distance [km]."""
-    return L100KM_MPG / (100.0 * fuel_l / km)
+def mpg(fuel_l, km):
+    """Fuel economy [mpg] from fuel [L] and distance [km] (floats or arrays)."""
+    return L100KM_MPG * km / (100.0 * fuel_l)
