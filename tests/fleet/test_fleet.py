@@ -322,3 +322,84 @@ def test_too_few_vehicles_or_one_fold_is_a_clear_error_and_missing_bags_are_allo
     u["ftp_bag1_mpg"] = np.nan  # an optional column, empty
     s = analyse(u).summary
     assert "baseline_bag1_median_abs_err_pct" not in s and np.isfinite(s["baseline_hwfet_median_abs_err_pct"])
+
+
+# --- the specification and what choosing it costs -------------------------------------------
+
+def test_a_specification_names_what_is_wrong():
+    from benchkit.fleet.analysis import Specification
+
+    for bad, word in ((dict(attribute_test="t_test"), "attribute test"), (dict(fuel_estimator="median"), "estimator"),
+                      (dict(alpha=0.0), "alpha")):
+        with pytest.raises(ValueError, match=word):
+            Specification(**bad)
+
+
+def test_alpha_and_estimator_reach_every_fit():
+    """The specification is used inside the folds too: at alpha 1e-30 nothing is significant, so
+    there is no extension; with least squares the two outliers of the Huber test move the
+    fleet factor of every fold (they are in the training cars of all folds but their own)."""
+    from benchkit.fleet.analysis import Specification
+
+    t = _synthetic(30, cold_penalty=0.15, seed=4)
+    assert analyse(t, k_folds=5).extensions == ("cold_start",)
+    strict = analyse(t, k_folds=5, spec=Specification(alpha=1e-30))
+    assert strict.extensions == () and "extended_ftp_median_abs_err_pct" not in strict.summary
+    for c in ("ftp_bag1_mpg", "ftp_bag2_mpg", "ftp_bag3_mpg", "ftp_mpg", "hwfet_mpg"):  # thirstier throughout:
+        t.loc[:1, c] = t.loc[:1, c] / 1.5  # not hybrid-like (that would leave them out)
+    huber = [p["fuel_factor"] for p in analyse(t, k_folds=5).summary["baseline_params"]]
+    ls = analyse(t, k_folds=5, spec=Specification(fuel_estimator="least_squares"))
+    ls_factor = [p["fuel_factor"] for p in ls.summary["baseline_params"]]
+    assert ls.summary["model"]["estimator"] == "least_squares"
+    # 2 of 30 cars at log 1.5 pull a mean by ~2.7 %; the Huber factor stays within ~1 % of 0.7
+    assert all(abs(h - 0.7) < 0.007 for h in huber) and sum(abs(x - 0.7) > 0.01 for x in ls_factor) >= 4
+
+
+def test_intervals_are_over_vehicles_not_rows():
+    """Five identical rows of one vehicle are one piece of evidence: the interval from resampling
+    vehicles is wider than the one that treats every row as a car of its own."""
+    from benchkit.fleet.analysis import vehicle_bootstrap_interval
+
+    e = np.repeat(np.random.default_rng(2).gamma(2.0, 2.0, 10), 5)
+    by_vehicle = vehicle_bootstrap_interval(e, np.repeat(np.arange(10), 5))
+    by_row = vehicle_bootstrap_interval(e, np.arange(50))
+    assert np.all(np.diff(by_vehicle, axis=1) > 1.3 * np.diff(by_row, axis=1))
+    same = vehicle_bootstrap_interval(np.full(12, 3.0), np.arange(12))  # no spread, no interval
+    assert np.allclose(same, 3.0)
+
+
+def test_the_audit_forecasts_a_held_out_vehicle_as_analyse_does():
+    """With one candidate there is nothing to choose: the audit's held-out errors are exactly
+    the extended model's of the leave-one-vehicle-out analysis under that specification."""
+    from benchkit.fleet.analysis import Specification
+    from benchkit.fleet.audit import audit_choice
+
+    t = _synthetic(24, cold_penalty=0.15, seed=9, per_vehicle=2)
+    a = analyse(t)
+    au = audit_choice(t, (Specification(),))
+    m = a.table.merge(au.per_car, on="row")
+    assert len(m) == len(t) and au.times_chosen == {0: 12}
+    np.testing.assert_allclose(m["ftp_err_pct"], m["extended_ftp_err_pct"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(m["hwfet_err_pct"], m["extended_hwfet_err_pct"], rtol=0, atol=1e-9)
+
+
+def test_the_audit_chooses_by_the_inner_figures():
+    """A candidate that can never name the cold start (alpha 1e-30) has worse inner figures on
+    cars with a 15 % cold-start excess: it is never chosen, listed first or second."""
+    from benchkit.fleet.analysis import Specification
+    from benchkit.fleet.audit import audit_choice
+
+    t = _synthetic(12, cold_penalty=0.15, seed=5)
+    blind, default = Specification(alpha=1e-30), Specification()
+    assert audit_choice(t, (blind, default)).times_chosen == {1: 12}
+    assert audit_choice(t, (default, blind)).times_chosen == {0: 12}
+
+
+def test_holm_matches_statsmodels():
+    from statsmodels.stats.multitest import multipletests
+
+    from benchkit.fleet.analysis import holm
+
+    rng = np.random.default_rng(3)
+    for p in (rng.uniform(0, 1, 13), rng.uniform(0, 0.02, 7), np.array([0.01, 0.01, 0.04, 1.0]), np.array([0.3])):
+        np.testing.assert_allclose(holm(p), multipletests(p, method="holm")[1], rtol=0, atol=1e-15)

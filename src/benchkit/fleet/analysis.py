@@ -28,21 +28,27 @@ whole table names nothing, there is no extended model to report.
 The extended model's held-out errors are honest about that choice too: in every fold the
 diagnosis is run again on the training cars alone (an inner grouped 5-fold cross-validation)
 and the extensions it chooses there are the ones fitted and judged (nested cross-validation).
+
+How the diagnosis tests and fits is a :class:`Specification` (attribute test, alpha, fuel-factor
+estimator); what choosing one on the same table costs is measured by
+:mod:`benchkit.fleet.audit`. The summary's figures come with 90 % intervals from resampling the
+test vehicles (:func:`vehicle_bootstrap_interval`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 import statsmodels.api as sm
 from scipy import stats
-from statsmodels.stats.multitest import multipletests
 
 from benchkit.fleet.models import (
     ATTRIBUTES,
     EXTENSIONS,
+    FUEL_ESTIMATORS,
     FleetModel,
     Prediction,
     fit_model,
@@ -97,15 +103,38 @@ def _scorable(results: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     return t[reasons == ""].reset_index(drop=True), left_out
 
 
-def _abs_error_summary(out: pd.DataFrame, prefix: str) -> dict:
-    """Median and 90th percentile of the |error| columns ``<prefix>_<cycle>_err_pct`` that have values."""
+#: resamples of the test vehicles behind the summary's intervals
+BOOTSTRAP_DRAWS = 2000
+
+
+def vehicle_bootstrap_interval(abs_err: np.ndarray, vehicles: np.ndarray, q: tuple[float, ...] = (50.0, 90.0),
+                               level: float = 0.90, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> np.ndarray:
+    """Percentile intervals [len(q), 2] of the ``q``-th percentiles of ``abs_err`` when the test
+    vehicles are drawn again with replacement (each with all its cars): how far the median and
+    90th percentile of a fleet's held-out errors could move with other cars like these."""
+    codes = pd.factorize(pd.Series(vehicles).astype(str))[0]
+    n_groups = int(codes.max()) + 1
+    counts = np.random.default_rng(seed).multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=draws)
+    stat = np.array([np.percentile(np.repeat(abs_err, c[codes]), q) for c in counts])
+    lo, hi = 50.0 * (1.0 - level), 50.0 * (1.0 + level)
+    return np.percentile(stat, [lo, hi], axis=0).T
+
+
+def _abs_error_summary(out: pd.DataFrame, prefix: str, intervals: bool = True) -> dict:
+    """Median and 90th percentile of the |error| columns ``<prefix>_<cycle>_err_pct`` that have
+    values, each with its 90 % interval over test vehicles (``..._ci90``) if ``intervals``."""
     summary = {}
     for cyc in ("ftp", "hwfet", "bag1"):
         col = f"{prefix}_{cyc}_err_pct"
         if col in out and out[col].notna().any():
-            e = np.abs(out[col].dropna())
+            has = out[col].notna()
+            e = np.abs(out.loc[has, col].to_numpy(float))
             summary[f"{prefix}_{cyc}_median_abs_err_pct"] = float(np.median(e))
             summary[f"{prefix}_{cyc}_p90_abs_err_pct"] = float(np.percentile(e, 90))
+            if intervals:
+                ci = vehicle_bootstrap_interval(e, out.loc[has, "test_vehicle_id"].to_numpy())
+                summary[f"{prefix}_{cyc}_median_abs_err_pct_ci90"] = [float(v) for v in ci[0]]
+                summary[f"{prefix}_{cyc}_p90_abs_err_pct_ci90"] = [float(v) for v in ci[1]]
     return summary
 
 
@@ -133,14 +162,15 @@ def _errors(pred: Prediction, t: pd.DataFrame, prefix: str) -> dict:
     return out
 
 
-def cross_validate(t: pd.DataFrame, folds: np.ndarray, choose) -> tuple[dict, list[dict]]:
-    """Held-out errors of the model ``choose(train) -> extensions`` fitted per fold."""
+def cross_validate(t: pd.DataFrame, folds: np.ndarray, choose, estimator: str = "huber") -> tuple[dict, list[dict]]:
+    """Held-out errors of the model ``choose(train) -> extensions`` fitted per fold (the hot
+    factor by ``estimator``)."""
     cols: dict[str, np.ndarray] = {}
     params = []
     for k in np.unique(folds):
         tr, te = t[folds != k], t[folds == k]
         exts = choose(tr)
-        model = fit_model(tr, exts)
+        model = fit_model(tr, exts, estimator)
         params.append({"fold": int(k), "extensions": list(exts), **model.params})
         for name, v in _errors(model.predict(te), te, "x").items():
             cols.setdefault(name, np.full(len(t), np.nan))[np.flatnonzero(folds == k)] = v
@@ -181,8 +211,22 @@ def _ols_clustered(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[fl
 ATTRIBUTE_TESTS = {"rank": _rank_over_vehicles, "ols_clustered": _ols_clustered}
 
 
-def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank") -> list[dict]:
-    """The tests of the module docstring on the baseline's held-out errors [%]."""
+def holm(p) -> np.ndarray:
+    """Holm's step-down adjusted p-values (as statsmodels' ``multipletests(p, method="holm")``,
+    which runs a full ``gc.collect()`` per call: 0.1 s in a process that holds the simulator,
+    most of the time of an inner-fold diagnosis)."""
+    p = np.asarray(p, dtype=float)
+    order = np.argsort(p, kind="stable")
+    m = p.size
+    adj = np.minimum(1.0, np.maximum.accumulate((m - np.arange(m)) * p[order]))
+    out = np.empty(m)
+    out[order] = adj
+    return out
+
+
+def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank", alpha: float = ALPHA) -> list[dict]:
+    """The tests of the module docstring on the baseline's held-out errors [%]; significant:
+    Holm-adjusted p < ``alpha``."""
     t = with_attributes(t)
     groups = group_codes(t)
     tests = []
@@ -210,10 +254,10 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank") 
             tests.append({"cause": attr, "target": target, "evidence": how.format(target=target, col=col),
                           "effect_pct": effect, "p": p, "n": int(ok.sum()), "groups": n_groups})
     family = [x for x in tests if x.get("testable", True)]
-    adj = multipletests([x["p"] for x in family], method="holm")[1] if family else []
+    adj = holm([x["p"] for x in family]) if family else []
     for x, a in zip(family, adj):
         x["p_holm"] = float(a)
-        x["significant"] = bool(a < ALPHA)
+        x["significant"] = bool(a < alpha)
     for x in tests:
         x.setdefault("testable", True)
         x.setdefault("p_holm", 1.0)
@@ -231,18 +275,43 @@ def choose_extensions(tests: list[dict]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _chosen_on(tr: pd.DataFrame, attribute_test: str = "rank") -> tuple[str, ...]:
+@dataclass(frozen=True)
+class Specification:
+    """How the fleet analysis chooses and fits: the attribute test (:data:`ATTRIBUTE_TESTS`),
+    its Holm-adjusted significance level, and the fuel-factor estimator
+    (:data:`~benchkit.fleet.models.FUEL_ESTIMATORS`). The default is benchkit's, fixed before
+    any other file was seen (README, fleet section)."""
+
+    attribute_test: str = "rank"
+    alpha: float = ALPHA
+    fuel_estimator: str = "huber"
+
+    def __post_init__(self):
+        if self.attribute_test not in ATTRIBUTE_TESTS:
+            raise ValueError(f"attribute test {self.attribute_test!r}: one of {sorted(ATTRIBUTE_TESTS)}")
+        if self.fuel_estimator not in FUEL_ESTIMATORS:
+            raise ValueError(f"fuel-factor estimator {self.fuel_estimator!r}: one of {sorted(FUEL_ESTIMATORS)}")
+        if not 0.0 < self.alpha < 1.0:
+            raise ValueError(f"alpha = {self.alpha}: a significance level in (0, 1)")
+
+
+def _chosen_on(tr: pd.DataFrame, spec: Specification = Specification()) -> tuple[str, ...]:
     """The diagnosis run on ``tr`` alone (inner grouped folds): the extensions it chooses."""
     inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
-    base, _ = cross_validate(tr, inner, lambda _: ())
-    return choose_extensions(diagnose_fleet(tr, base, attribute_test))
+    base, _ = cross_validate(tr, inner, lambda _: (), spec.fuel_estimator)
+    return choose_extensions(diagnose_fleet(tr, base, spec.attribute_test, spec.alpha))
 
 
-def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_test: str = "rank") -> FleetAnalysis:
-    """Cross-validated baseline, diagnosis, and the extended model (module docstring);
-    ``attribute_test`` names a test of :data:`ATTRIBUTE_TESTS`."""
-    if attribute_test not in ATTRIBUTE_TESTS:
-        raise ValueError(f"attribute test {attribute_test!r}: one of {sorted(ATTRIBUTE_TESTS)}")
+def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_test: str = "rank",
+            spec: Specification | None = None, intervals: bool = True) -> FleetAnalysis:
+    """Cross-validated baseline, diagnosis, and the extended model (module docstring).
+
+    ``spec`` (default: benchkit's :class:`Specification`) says how; ``attribute_test`` is the
+    shorthand for a default specification with that test (:data:`ATTRIBUTE_TESTS`).
+    ``intervals``: the summary's bootstrap intervals over test vehicles (``..._ci90``; off where
+    only the figures are needed, as inside :mod:`benchkit.fleet.audit`).
+    """
+    spec = spec if spec is not None else Specification(attribute_test=attribute_test)
     t, left_out = _scorable(results)
     groups = group_codes(t)
     n_groups = int(groups.max() + 1) if len(t) else 0
@@ -251,8 +320,8 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
     if k_folds == 1 or k_folds < 0:
         raise ValueError(f"k_folds = {k_folds}: 0 (leave one test vehicle out) or at least 2 grouped folds")
     folds = grouped_folds(groups, k_folds, seed)
-    base, base_params = cross_validate(t, folds, lambda _: ())
-    tests = diagnose_fleet(t, base, attribute_test)
+    base, base_params = cross_validate(t, folds, lambda _: (), spec.fuel_estimator)
+    tests = diagnose_fleet(t, base, spec.attribute_test, spec.alpha)
     sig = [x for x in tests if x["significant"]]
     cause = max(sig, key=lambda x: abs(x["effect_pct"]))["cause"] if sig else "none"
     exts = choose_extensions(tests)
@@ -262,20 +331,21 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
         out[name.replace("x_", "baseline_", 1)] = v
     ext_params = []
     if exts:
-        ext_cols, ext_params = cross_validate(t, folds, lambda tr: _chosen_on(tr, attribute_test))
+        ext_cols, ext_params = cross_validate(t, folds, lambda tr: _chosen_on(tr, spec), spec.fuel_estimator)
         for name, v in ext_cols.items():
             out[name.replace("x_", "extended_", 1)] = v
     chosen = [tuple(p["extensions"]) for p in ext_params]
-    final = fit_model(t, exts)  # on every scored car: the model to use on other cars (score_frozen)
+    final = fit_model(t, exts, spec.fuel_estimator)  # on every scored car: the model to use on other cars (score_frozen)
     summary = {"cars": len(t), "test_vehicles": n_groups, "folds": int(len(np.unique(folds))),
                "cv": ("leave one test vehicle out" if len(np.unique(folds)) == n_groups
                       else f"{k_folds} folds grouped by test vehicle"),
-               "attribute_test": attribute_test, "baseline_params": base_params, "extension_params": ext_params,
+               "attribute_test": spec.attribute_test, "specification": dataclasses.asdict(spec),
+               "baseline_params": base_params, "extension_params": ext_params,
                "extensions": list(exts),
                "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
                "final_model": final.params, "model": final.to_dict(),
                "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records")}
-    summary |= _abs_error_summary(out, "baseline") | _abs_error_summary(out, "extended")
+    summary |= _abs_error_summary(out, "baseline", intervals) | _abs_error_summary(out, "extended", intervals)
     return FleetAnalysis(table=out, tests=tests, cause=cause, extension=final.describe(), extensions=exts,
                          summary=summary)
 
@@ -295,5 +365,5 @@ def score_frozen(results: pd.DataFrame, model: FleetModel) -> tuple[pd.DataFrame
     return out, summary | _abs_error_summary(out, "frozen")
 
 
-__all__ = ["ALPHA", "EXTENSIONS", "FleetAnalysis", "analyse", "choose_extensions", "cross_validate",
+__all__ = ["ALPHA", "ATTRIBUTE_TESTS", "EXTENSIONS", "FleetAnalysis", "Specification", "analyse", "choose_extensions", "cross_validate",
            "diagnose_fleet", "grouped_folds", "implausible_for_a_conventional_car", "score_frozen"]

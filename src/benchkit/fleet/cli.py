@@ -90,7 +90,7 @@ def fleet_cmd(
     s = a.summary
     err(f"{s['cars']} cars scored ({len(s['left_out'])} left out as implausible for a conventional car, "
         f"{len(ft.refused)} rows refused, {len(failed)} failed); {s['test_vehicles']} test vehicles, cross-validated: "
-        f"{s['cv']}")
+        f"{s['cv']}; in brackets: 90 % intervals over test vehicles (bootstrap)")
     for model in ("baseline", "extended"):
         if f"{model}_ftp_median_abs_err_pct" in s:
             err(f"  {model:8s}: {_errors_line(s, model)}")
@@ -114,9 +114,13 @@ def fleet_cmd(
 
 
 def _errors_line(summary: dict, prefix: str) -> str:
-    return (f"FTP |error| median {summary[f'{prefix}_ftp_median_abs_err_pct']:.1f} %, 90th pct "
-            f"{summary[f'{prefix}_ftp_p90_abs_err_pct']:.1f} %; HWFET median "
-            f"{summary[f'{prefix}_hwfet_median_abs_err_pct']:.1f} %, 90th pct {summary[f'{prefix}_hwfet_p90_abs_err_pct']:.1f} %")
+    def fig(cyc: str, q: str) -> str:
+        key = f"{prefix}_{cyc}_{q}_abs_err_pct"
+        ci = summary.get(f"{key}_ci90")
+        return f"{summary[key]:.1f} %" + (f" ({ci[0]:.1f}..{ci[1]:.1f})" if ci else "")
+
+    return (f"FTP |error| median {fig('ftp', 'median')}, 90th pct {fig('ftp', 'p90')}; "
+            f"HWFET median {fig('hwfet', 'median')}, 90th pct {fig('hwfet', 'p90')}")
 
 
 def _read_model(path: Path):

@@ -40,6 +40,9 @@ COLD_W, HOT_W = 0.43, 0.57  # EPA's FTP composite weights of the cold- and hot-s
 HOT = (("hwfet_fuel_l", "hwfet_km", "hwfet_mpg"), ("bag2_fuel_l", "bag2_km", "ftp_bag2_mpg"),
        ("bag3_fuel_l", "bag3_km", "ftp_bag3_mpg"))
 HUBER_T = 1.345  # statsmodels' default: 95 % efficiency at normal errors
+#: how the hot fuel factor is fitted (``fit_model(..., estimator=...)``): name -> statsmodels norm.
+#: ``huber`` is benchkit's; ``least_squares`` is kept to show what the outliers do to a mean fit.
+FUEL_ESTIMATORS = {"huber": lambda: sm.robust.norms.HuberT(t=HUBER_T), "least_squares": sm.robust.norms.LeastSquares}
 MODEL_FORMAT = "benchkit-fleet-model/1"
 
 _AWD_WORDS = re.compile(r"\b(?:AWD|4WD|4X4|ALL[- ]WHEEL)\b", re.IGNORECASE)
@@ -123,9 +126,12 @@ class HotFactor:
         return np.exp(z)
 
 
-def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = ()) -> HotFactor:
-    """Huber fit of log(measured / forecast fuel) over HWFET and bags 2, 3 on ``columns``
-    (on the cars that have a value of every column; a constant column gets no slope)."""
+def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = (), estimator: str = "huber") -> HotFactor:
+    """Robust (``estimator`` of :data:`FUEL_ESTIMATORS`) fit of log(measured / forecast fuel)
+    over HWFET and bags 2, 3 on ``columns`` (on the cars that have a value of every column; a
+    constant column gets no slope)."""
+    if estimator not in FUEL_ESTIMATORS:
+        raise ValueError(f"fuel-factor estimator {estimator!r}: one of {sorted(FUEL_ESTIMATORS)}")
     ys, xs = [], []
     for fuel, km, measured in HOT:
         b = t.dropna(subset=[measured, *columns])
@@ -137,7 +143,7 @@ def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = ()) -> HotFactor:
     keep = [0] + [j + 1 for j in range(len(columns)) if np.ptp(x[:, j]) > 0]  # a constant column has no slope
     if y.size == 0:
         raise ValueError("no car with a hot measurement (HWFET, FTP bag 2 or 3) to fit the fuel factor on")
-    beta = sm.RLM(y, design[:, keep], M=sm.robust.norms.HuberT(t=HUBER_T)).fit().params
+    beta = sm.RLM(y, design[:, keep], M=FUEL_ESTIMATORS[estimator]()).fit().params
     slopes = {columns[j - 1]: float(b) for j, b in zip(keep[1:], beta[1:])}
     return HotFactor(float(beta[0]), slopes, {c: float(x0[columns.index(c)]) for c in slopes})
 
@@ -202,6 +208,7 @@ class FleetModel:
     extensions: tuple[str, ...]
     hot: HotFactor
     cold: dict = field(default_factory=dict)
+    estimator: str = "huber"  # how ``hot`` was fitted (a record of it; predicting does not need it)
 
     @property
     def params(self) -> dict:
@@ -219,7 +226,8 @@ class FleetModel:
     def to_dict(self) -> dict:
         """A JSON-ready record that :meth:`from_dict` reads back (``analysis.json``'s ``model``)."""
         return {"format": MODEL_FORMAT, "extensions": list(self.extensions), "b0": self.hot.b0,
-                "slopes": dict(self.hot.slopes), "x0": dict(self.hot.x0), "cold": dict(self.cold)}
+                "slopes": dict(self.hot.slopes), "x0": dict(self.hot.x0), "cold": dict(self.cold),
+                "estimator": self.estimator}
 
     @classmethod
     def from_dict(cls, d: dict) -> "FleetModel":
@@ -238,17 +246,18 @@ class FleetModel:
             cold = {str(k): float(v) for k, v in d["cold"].items()}
             if cold and cold.get("tau_s") not in TAUS_S:
                 raise ValueError(f"cold-start tau {cold.get('tau_s')} s is not one of {TAUS_S}")
-            return cls(exts, HotFactor(float(d["b0"]), slopes, x0), cold)
+            return cls(exts, HotFactor(float(d["b0"]), slopes, x0), cold, str(d.get("estimator", "huber")))
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"fleet model record incomplete or malformed: {exc!r}") from None
 
 
-def fit_model(t: pd.DataFrame, extensions: tuple[str, ...] = ()) -> FleetModel:
-    """Fit the baseline with ``extensions`` (registered names) on the cars of ``t``."""
+def fit_model(t: pd.DataFrame, extensions: tuple[str, ...] = (), estimator: str = "huber") -> FleetModel:
+    """Fit the baseline with ``extensions`` (registered names) on the cars of ``t``; the hot
+    factor by ``estimator`` (:data:`FUEL_ESTIMATORS`)."""
     exts = [EXTENSIONS[e] for e in extensions]
-    hot = fit_hot_factor(t, tuple(c for e in exts for c in e.hot_columns))
+    hot = fit_hot_factor(t, tuple(c for e in exts for c in e.hot_columns), estimator)
     cold: dict = {}
     for e in exts:
         if e.fit_bag1 is not None:
             cold.update(e.fit_bag1(t, hot.factor(t)))
-    return FleetModel(tuple(extensions), hot, cold)
+    return FleetModel(tuple(extensions), hot, cold, estimator)

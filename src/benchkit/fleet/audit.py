@@ -1,0 +1,89 @@
+"""What choosing the fleet analysis' specification on the same table costs.
+
+An analyst who runs :func:`~benchkit.fleet.analysis.analyse` under several specifications
+(attribute test, significance level, fuel-factor estimator) and keeps the one with the best
+cross-validated figures reports figures that are optimistic by the choice. This module puts the
+choice inside the cross-validation: each test vehicle is left out in turn; on the others every
+candidate specification is analysed (nested, ``inner_folds`` grouped folds) and the best by
+``criterion`` is chosen; the held-out vehicle is forecast by the model that specification fits
+on the others, exactly as ``analyse`` forecasts a held-out vehicle under it (the nested
+extension choice, then the fit). The held-out errors of that whole procedure are what choosing
+the specification on this table is worth on cars it did not see.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from benchkit.fleet import analysis as fa
+from benchkit.fleet.models import fit_model
+
+#: issue 7's targets [%] of the held-out |error| of the fuel economy
+TARGETS_PCT = {"ftp_median": 5.0, "ftp_p90": 10.0, "hwfet_median": 5.0, "hwfet_p90": 10.0}
+
+
+def figures(summary: dict) -> dict:
+    """FTP and HWFET median and 90th-percentile |error| [%] of an analysis summary: its extended
+    model's, or its baseline's where the analysis named no extension."""
+    pre = "extended" if "extended_ftp_median_abs_err_pct" in summary else "baseline"
+    return {f"{c}_{q}": float(summary[f"{pre}_{c}_{q}_abs_err_pct"]) for c in ("ftp", "hwfet") for q in ("median", "p90")}
+
+
+def worst_against_targets(fig: dict) -> tuple[float, float]:
+    """(max, mean) over the four figures of figure / target, compared in that order (lower is
+    better): the max below 1 meets every target; the mean tells apart candidates whose worst
+    figure is the same (often the HWFET 90th percentile, which the cold start cannot move)."""
+    r = [fig[k] / v for k, v in TARGETS_PCT.items()]
+    return max(r), sum(r) / len(r)
+
+
+@dataclass
+class ChoiceAudit:
+    """Held-out errors of choosing the specification inside the cross-validation."""
+
+    per_car: pd.DataFrame  # row, test_vehicle_id, chosen (index into candidates), ftp_err_pct, hwfet_err_pct
+    figures: dict  # as :func:`figures`
+    times_chosen: dict[int, int] = field(default_factory=dict)
+
+
+def _outer_fold(args) -> pd.DataFrame:
+    t, groups, k, candidates, inner_folds, criterion = args
+    tr, te = t[groups != k], t[groups == k]
+    scores = [criterion(figures(fa.analyse(tr, k_folds=inner_folds, seed=0, spec=s, intervals=False).summary)) for s in candidates]
+    best = min(range(len(scores)), key=scores.__getitem__)  # full ties: the earlier candidate
+    spec = candidates[best]
+    pred = fit_model(tr, fa._chosen_on(tr, spec), spec.fuel_estimator).predict(te)
+    return pd.DataFrame({"row": te["row"].to_numpy(), "test_vehicle_id": te["test_vehicle_id"].to_numpy(),
+                         "chosen": best, "ftp_err_pct": 100 * (pred.ftp - te["ftp_mpg"].to_numpy()) / te["ftp_mpg"].to_numpy(),
+                         "hwfet_err_pct": 100 * (pred.hwfet - te["hwfet_mpg"].to_numpy()) / te["hwfet_mpg"].to_numpy()})
+
+
+def audit_choice(results: pd.DataFrame, candidates: tuple[fa.Specification, ...], inner_folds: int = 5,
+                 criterion=worst_against_targets, workers: int = 1) -> ChoiceAudit:
+    """Leave one test vehicle out; choose the specification on the rest (module docstring).
+
+    ``results`` are per-car forecasts as :func:`~benchkit.fleet.analysis.analyse` takes them;
+    ``criterion(figures)`` ranks the candidates (lower is better; any comparable value); ``workers`` > 1 runs
+    the outer folds in that many processes (``criterion`` must then be picklable).
+    """
+    if not candidates:
+        raise ValueError("no candidate specification to choose from")
+    t, _ = fa._scorable(results)
+    groups = fa.group_codes(t)
+    jobs = [(t, groups, k, tuple(candidates), inner_folds, criterion) for k in np.unique(groups)]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            parts = list(pool.map(_outer_fold, jobs))
+    else:
+        parts = [_outer_fold(j) for j in jobs]
+    per_car = pd.concat(parts, ignore_index=True)
+    fig = {}
+    for c in ("ftp", "hwfet"):
+        e = per_car[f"{c}_err_pct"].abs().dropna()
+        fig[f"{c}_median"], fig[f"{c}_p90"] = float(np.median(e)), float(np.percentile(e, 90))
+    chosen = per_car.groupby("test_vehicle_id")["chosen"].first().value_counts().sort_index()
+    return ChoiceAudit(per_car, fig, {int(i): int(n) for i, n in chosen.items()})
