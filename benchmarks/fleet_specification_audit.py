@@ -8,13 +8,15 @@ that choice inside the cross-validation, so that its cost shows:
 * **each specification alone**: the README's nested leave-one-vehicle-out figures, for every
   specification that was looked at on this file (``CANDIDATES``; the default first);
 * **the choice cross-validated** (:func:`benchkit.fleet.audit.audit_choice`): each test vehicle
-  is left out in turn; on the other vehicles every candidate is run (nested, 5 grouped folds)
-  and the one with the best figures there is chosen (the smallest of max(FTP median / 5 %,
+  is left out in turn; on the other vehicles every candidate is run (nested; its figures from
+  the 5 grouped folds of the nested choice) and the one with the best figures there is chosen (the smallest of max(FTP median / 5 %,
   FTP p90 / 10 %, HWFET median / 5 %, HWFET p90 / 10 %): the targets of issue 7; equal maxima
   are told apart by the mean of the four ratios, full ties go to the earlier candidate); the held-out vehicle is then forecast by the model that specification
   fits on the other vehicles (exactly as ``analyse`` forecasts it under that specification).
 
-Needs the paper-sample map artefact (``make pipeline``). About 5 minutes on 2 cores.
+Needs the paper-sample map artefact (``make pipeline``). About 3.5 minutes on 2 cores. The
+vehicle-mean tests below are added to ``benchkit.fleet.analysis.ATTRIBUTE_TESTS`` (the registry)
+when this script is imported; benchkit itself offers ``rank`` and ``ols_clustered``.
 
 Usage: python benchmarks/fleet_specification_audit.py [--table CSV] [--processed processed]
        [--workers 2] [--out benchmarks/results/fleet_specification_audit.json]
@@ -114,11 +116,13 @@ def main() -> None:
     au = audit_choice(ok, CANDIDATES, workers=args.workers)
     out = {"table": args.table, "cars": len(au.per_car), "test_vehicles": n_groups,
            "targets_pct": TARGETS_PCT, "each_specification_alone": alone,
-           "choice_cross_validated": {k: round(v, 2) for k, v in au.figures.items()},
+           "choice_cross_validated": {k: round(v, 2) for k, v in au.figures_pct.items()},
+           "choice_cross_validated_ci90": {k: [round(x, 2) for x in v] for k, v in au.figures_ci90_pct.items()},
            "times_chosen": {str(CANDIDATES[i]): n for i, n in au.times_chosen.items()},
            "per_car": au.per_car.round(3).to_dict("records"), "seconds": round(time.perf_counter() - t0, 1)}
-    print("specification chosen inside the cross-validation: " + " / ".join(f"{v:.1f}" for v in au.figures.values())
-          + " (FTP median / p90, HWFET median / p90 [%])")
+    print("specification chosen inside the cross-validation: "
+          + " / ".join(f"{v:.1f} ({c[0]:.1f}..{c[1]:.1f})" for v, c in zip(au.figures_pct.values(), au.figures_ci90_pct.values()))
+          + " (FTP median / p90, HWFET median / p90 [%]; 90 % intervals over test vehicles)")
     for i, n in au.times_chosen.items():
         print(f"  chosen for {n} of {n_groups} held-out vehicles: {CANDIDATES[i]}")
     Path(args.out).write_text(json.dumps(out, indent=1, default=float) + "\n")

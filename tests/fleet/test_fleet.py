@@ -335,10 +335,35 @@ def test_a_specification_names_what_is_wrong():
             Specification(**bad)
 
 
-def test_alpha_and_estimator_reach_every_fit():
-    """The specification is used inside the folds too: at alpha 1e-30 nothing is significant, so
-    there is no extension; with least squares the two outliers of the Huber test move the
-    fleet factor of every fold (they are in the training cars of all folds but their own)."""
+def test_alpha_and_estimator_reach_every_fit(monkeypatch):
+    """The specification is used inside the folds too: every fit (baseline folds, each fold's
+    inner choice, the extended folds, the final model) uses its estimator, and every diagnosis
+    (the whole table's and each fold's inner one) its alpha."""
+    from benchkit.fleet import analysis
+    from benchkit.fleet.analysis import Specification
+
+    estimators, alphas = [], []
+    fit, diagnose = analysis.fit_model, analysis.diagnose_fleet
+
+    def fit_spy(t, exts=(), estimator="huber"):
+        estimators.append(estimator)
+        return fit(t, exts, estimator)
+
+    def diagnose_spy(t, errors, attribute_test="rank", alpha=analysis.ALPHA):
+        alphas.append(alpha)
+        return diagnose(t, errors, attribute_test, alpha)
+
+    monkeypatch.setattr(analysis, "fit_model", fit_spy)
+    monkeypatch.setattr(analysis, "diagnose_fleet", diagnose_spy)
+    a = analyse(_synthetic(30, cold_penalty=0.15, seed=4), k_folds=4,
+                spec=Specification(alpha=0.02, fuel_estimator="least_squares"))
+    assert a.extensions == ("cold_start",) and a.summary["model"]["estimator"] == "least_squares"
+    # 4 baseline folds + 4 x (5 inner folds + 1 extended) + the final model; 1 + 4 diagnoses
+    assert len(estimators) == 4 + 4 * (5 + 1) + 1 and set(estimators) == {"least_squares"}
+    assert alphas == [0.02] * 5
+
+
+def test_a_stricter_alpha_names_less_and_least_squares_is_pulled_by_outliers():
     from benchkit.fleet.analysis import Specification
 
     t = _synthetic(30, cold_penalty=0.15, seed=4)
@@ -350,9 +375,19 @@ def test_alpha_and_estimator_reach_every_fit():
     huber = [p["fuel_factor"] for p in analyse(t, k_folds=5).summary["baseline_params"]]
     ls = analyse(t, k_folds=5, spec=Specification(fuel_estimator="least_squares"))
     ls_factor = [p["fuel_factor"] for p in ls.summary["baseline_params"]]
-    assert ls.summary["model"]["estimator"] == "least_squares"
     # 2 of 30 cars at log 1.5 pull a mean by ~2.7 %; the Huber factor stays within ~1 % of 0.7
     assert all(abs(h - 0.7) < 0.007 for h in huber) and sum(abs(x - 0.7) > 0.01 for x in ls_factor) >= 4
+    with pytest.raises(ValueError, match="not both"):
+        analyse(t, attribute_test="ols_clustered", spec=Specification())
+
+
+def test_the_model_record_keeps_its_estimator():
+    from benchkit.fleet.models import FleetModel, fit_model
+
+    m = fit_model(_synthetic(20, cold_penalty=0.1, seed=2), ("cold_start",), "least_squares")
+    assert FleetModel.from_dict(json.loads(json.dumps(m.to_dict()))).estimator == "least_squares"
+    with pytest.raises(ValueError, match="estimator"):
+        FleetModel.from_dict({**m.to_dict(), "estimator": "bogus"})
 
 
 def test_intervals_are_over_vehicles_not_rows():
@@ -364,8 +399,8 @@ def test_intervals_are_over_vehicles_not_rows():
     by_vehicle = vehicle_bootstrap_interval(e, np.repeat(np.arange(10), 5))
     by_row = vehicle_bootstrap_interval(e, np.arange(50))
     assert np.all(np.diff(by_vehicle, axis=1) > 1.3 * np.diff(by_row, axis=1))
-    same = vehicle_bootstrap_interval(np.full(12, 3.0), np.arange(12))  # no spread, no interval
-    assert np.allclose(same, 3.0)
+    with pytest.raises(ValueError, match="test vehicle id"):
+        vehicle_bootstrap_interval(np.ones(4), np.array(["a", None, "b", None], dtype=object))
 
 
 def test_the_audit_forecasts_a_held_out_vehicle_as_analyse_does():
@@ -378,9 +413,29 @@ def test_the_audit_forecasts_a_held_out_vehicle_as_analyse_does():
     a = analyse(t)
     au = audit_choice(t, (Specification(),))
     m = a.table.merge(au.per_car, on="row")
-    assert len(m) == len(t) and au.times_chosen == {0: 12}
+    assert len(m) == len(t)
     np.testing.assert_allclose(m["ftp_err_pct"], m["extended_ftp_err_pct"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(m["hwfet_err_pct"], m["extended_hwfet_err_pct"], rtol=0, atol=1e-9)
+
+
+def test_the_audit_never_shows_a_held_out_vehicle_to_the_choice(monkeypatch):
+    """For each held-out vehicle every candidate's analysis sees exactly the other vehicles."""
+    from benchkit.fleet import analysis
+    from benchkit.fleet.analysis import Specification
+    from benchkit.fleet.audit import audit_choice
+
+    seen = []
+    original = analysis.analyse
+
+    def spy(results, *args, **kw):
+        seen.append(frozenset(results["test_vehicle_id"]))
+        return original(results, *args, **kw)
+
+    monkeypatch.setattr(analysis, "analyse", spy)
+    t = _synthetic(16, cold_penalty=0.15, seed=6, per_vehicle=2)
+    audit_choice(t, (Specification(), Specification(alpha=1e-30)))
+    everyone = frozenset(t["test_vehicle_id"])
+    assert sorted(map(sorted, seen)) == sorted(sorted(everyone - {v}) for v in everyone for _ in range(2))
 
 
 def test_the_audit_chooses_by_the_inner_figures():

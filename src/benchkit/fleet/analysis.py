@@ -109,10 +109,17 @@ BOOTSTRAP_DRAWS = 2000
 
 def vehicle_bootstrap_interval(abs_err: np.ndarray, vehicles: np.ndarray, q: tuple[float, ...] = (50.0, 90.0),
                                level: float = 0.90, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> np.ndarray:
-    """Percentile intervals [len(q), 2] of the ``q``-th percentiles of ``abs_err`` when the test
-    vehicles are drawn again with replacement (each with all its cars): how far the median and
-    90th percentile of a fleet's held-out errors could move with other cars like these."""
-    codes = pd.factorize(pd.Series(vehicles).astype(str))[0]
+    """Percentile intervals [len(q), 2] of the ``q``-th percentiles of ``abs_err`` [%] when the
+    test vehicles (``vehicles``, one id per car) are drawn again with replacement, each with all
+    its cars: the sampling spread of the median and 90th percentile of these held-out errors
+    over other cars like these. The model is not refitted or chosen again per draw, so the spread
+    of what fitting and choosing would do on other cars is not in it (the cost of choosing is
+    measured by :mod:`benchkit.fleet.audit`)."""
+    ids = pd.Series(vehicles)
+    if ids.isna().any() or (ids.astype(str).str.strip() == "").any():
+        raise ValueError(f"{int(ids.isna().sum() + (ids.astype(str).str.strip() == '').sum())} car(s) without a "
+                         "test vehicle id: the intervals resample vehicles")
+    codes = pd.factorize(ids.astype(str))[0]
     n_groups = int(codes.max()) + 1
     counts = np.random.default_rng(seed).multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=draws)
     stat = np.array([np.percentile(np.repeat(abs_err, c[codes]), q) for c in counts])
@@ -302,7 +309,7 @@ def _chosen_on(tr: pd.DataFrame, spec: Specification = Specification()) -> tuple
     return choose_extensions(diagnose_fleet(tr, base, spec.attribute_test, spec.alpha))
 
 
-def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_test: str = "rank",
+def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_test: str | None = None,
             spec: Specification | None = None, intervals: bool = True) -> FleetAnalysis:
     """Cross-validated baseline, diagnosis, and the extended model (module docstring).
 
@@ -311,7 +318,9 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
     ``intervals``: the summary's bootstrap intervals over test vehicles (``..._ci90``; off where
     only the figures are needed, as inside :mod:`benchkit.fleet.audit`).
     """
-    spec = spec if spec is not None else Specification(attribute_test=attribute_test)
+    if spec is not None and attribute_test is not None:
+        raise ValueError("give the attribute test in the specification or as attribute_test, not both")
+    spec = spec if spec is not None else Specification(attribute_test=attribute_test or "rank")
     t, left_out = _scorable(results)
     groups = group_codes(t)
     n_groups = int(groups.max() + 1) if len(t) else 0

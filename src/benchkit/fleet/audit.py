@@ -4,11 +4,13 @@ An analyst who runs :func:`~benchkit.fleet.analysis.analyse` under several speci
 (attribute test, significance level, fuel-factor estimator) and keeps the one with the best
 cross-validated figures reports figures that are optimistic by the choice. This module puts the
 choice inside the cross-validation: each test vehicle is left out in turn; on the others every
-candidate specification is analysed (nested, ``inner_folds`` grouped folds) and the best by
-``criterion`` is chosen; the held-out vehicle is forecast by the model that specification fits
-on the others, exactly as ``analyse`` forecasts a held-out vehicle under it (the nested
-extension choice, then the fit). The held-out errors of that whole procedure are what choosing
-the specification on this table is worth on cars it did not see.
+candidate specification is analysed on the others alone (nested; its figures from the same 5
+grouped folds as the nested choice of extensions) and the best by ``criterion`` is chosen; the
+held-out vehicle is forecast by the final model of that analysis (the extensions it chose on the
+other vehicles, fitted on them). Where a specification names its extensions on the whole table,
+that is exactly how ``analyse`` forecasts the held-out vehicle under it. The held-out errors of
+that whole procedure are what choosing the specification on this table is worth on cars it did
+not see.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.fleet import analysis as fa
-from benchkit.fleet.models import fit_model
+from benchkit.fleet.models import FleetModel
 
 #: issue 7's targets [%] of the held-out |error| of the fuel economy
 TARGETS_PCT = {"ftp_median": 5.0, "ftp_p90": 10.0, "hwfet_median": 5.0, "hwfet_p90": 10.0}
@@ -46,44 +48,53 @@ class ChoiceAudit:
     """Held-out errors of choosing the specification inside the cross-validation."""
 
     per_car: pd.DataFrame  # row, test_vehicle_id, chosen (index into candidates), ftp_err_pct, hwfet_err_pct
-    figures: dict  # as :func:`figures`
-    times_chosen: dict[int, int] = field(default_factory=dict)
+    figures_pct: dict  # held-out |error| [%], keys as :func:`figures`
+    figures_ci90_pct: dict  # their 90 % intervals over test vehicles (the errors resampled, not refitted)
+    times_chosen: dict[int, int] = field(default_factory=dict)  # candidate index -> held-out vehicles
 
 
 def _outer_fold(args) -> pd.DataFrame:
-    t, groups, k, candidates, inner_folds, criterion = args
+    t, groups, k, candidates, criterion = args
     tr, te = t[groups != k], t[groups == k]
-    scores = [criterion(figures(fa.analyse(tr, k_folds=inner_folds, seed=0, spec=s, intervals=False).summary)) for s in candidates]
+    # the analysis an analyst without vehicle k would run, per candidate; its inner folds are those
+    # of the nested choice (INNER_FOLDS, seed 1), so its extensions are _chosen_on(tr, spec)'s
+    runs = [fa.analyse(tr, k_folds=fa.INNER_FOLDS, seed=1, spec=s, intervals=False) for s in candidates]
+    scores = [criterion(figures(a.summary)) for a in runs]
     best = min(range(len(scores)), key=scores.__getitem__)  # full ties: the earlier candidate
-    spec = candidates[best]
-    pred = fit_model(tr, fa._chosen_on(tr, spec), spec.fuel_estimator).predict(te)
+    pred = FleetModel.from_dict(runs[best].summary["model"]).predict(te)  # that analysis' final model
     return pd.DataFrame({"row": te["row"].to_numpy(), "test_vehicle_id": te["test_vehicle_id"].to_numpy(),
                          "chosen": best, "ftp_err_pct": 100 * (pred.ftp - te["ftp_mpg"].to_numpy()) / te["ftp_mpg"].to_numpy(),
                          "hwfet_err_pct": 100 * (pred.hwfet - te["hwfet_mpg"].to_numpy()) / te["hwfet_mpg"].to_numpy()})
 
 
-def audit_choice(results: pd.DataFrame, candidates: tuple[fa.Specification, ...], inner_folds: int = 5,
+def audit_choice(results: pd.DataFrame, candidates: tuple[fa.Specification, ...],
                  criterion=worst_against_targets, workers: int = 1) -> ChoiceAudit:
     """Leave one test vehicle out; choose the specification on the rest (module docstring).
 
-    ``results`` are per-car forecasts as :func:`~benchkit.fleet.analysis.analyse` takes them;
-    ``criterion(figures)`` ranks the candidates (lower is better; any comparable value); ``workers`` > 1 runs
-    the outer folds in that many processes (``criterion`` must then be picklable).
+    ``results`` are per-car forecasts as :func:`~benchkit.fleet.analysis.analyse` takes them.
+    For each held-out vehicle every candidate is analysed on the other vehicles alone
+    (``analyse`` with the nested choice's inner folds), ``criterion(figures)`` ranks them (lower
+    is better; any comparable value), and the held-out vehicle is forecast by the final model of
+    the best one's analysis. ``workers`` > 1 runs the held-out vehicles in that many processes
+    (``criterion`` must then be picklable).
     """
     if not candidates:
         raise ValueError("no candidate specification to choose from")
     t, _ = fa._scorable(results)
     groups = fa.group_codes(t)
-    jobs = [(t, groups, k, tuple(candidates), inner_folds, criterion) for k in np.unique(groups)]
+    jobs = [(t, groups, k, tuple(candidates), criterion) for k in np.unique(groups)]
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
             parts = list(pool.map(_outer_fold, jobs))
     else:
         parts = [_outer_fold(j) for j in jobs]
     per_car = pd.concat(parts, ignore_index=True)
-    fig = {}
+    fig, ci = {}, {}
     for c in ("ftp", "hwfet"):
-        e = per_car[f"{c}_err_pct"].abs().dropna()
+        has = per_car[f"{c}_err_pct"].notna()
+        e = per_car.loc[has, f"{c}_err_pct"].abs().to_numpy()
         fig[f"{c}_median"], fig[f"{c}_p90"] = float(np.median(e)), float(np.percentile(e, 90))
+        lo_hi = fa.vehicle_bootstrap_interval(e, per_car.loc[has, "test_vehicle_id"].to_numpy())
+        ci[f"{c}_median"], ci[f"{c}_p90"] = [float(v) for v in lo_hi[0]], [float(v) for v in lo_hi[1]]
     chosen = per_car.groupby("test_vehicle_id")["chosen"].first().value_counts().sort_index()
-    return ChoiceAudit(per_car, fig, {int(i): int(n) for i, n in chosen.items()})
+    return ChoiceAudit(per_car, fig, ci, {int(i): int(n) for i, n in chosen.items()})

@@ -127,7 +127,7 @@ class HotFactor:
 
 
 def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = (), estimator: str = "huber") -> HotFactor:
-    """Robust (``estimator`` of :data:`FUEL_ESTIMATORS`) fit of log(measured / forecast fuel)
+    """M-estimator (``estimator`` of :data:`FUEL_ESTIMATORS`) fit of log(measured / forecast fuel)
     over HWFET and bags 2, 3 on ``columns`` (on the cars that have a value of every column; a
     constant column gets no slope)."""
     if estimator not in FUEL_ESTIMATORS:
@@ -246,7 +246,10 @@ class FleetModel:
             cold = {str(k): float(v) for k, v in d["cold"].items()}
             if cold and cold.get("tau_s") not in TAUS_S:
                 raise ValueError(f"cold-start tau {cold.get('tau_s')} s is not one of {TAUS_S}")
-            return cls(exts, HotFactor(float(d["b0"]), slopes, x0), cold, str(d.get("estimator", "huber")))
+            estimator = str(d.get("estimator", "huber"))
+            if estimator not in FUEL_ESTIMATORS:
+                raise ValueError(f"fuel-factor estimator {estimator!r} is not one of {sorted(FUEL_ESTIMATORS)}")
+            return cls(exts, HotFactor(float(d["b0"]), slopes, x0), cold, estimator)
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"fleet model record incomplete or malformed: {exc!r}") from None
 
