@@ -374,5 +374,6 @@ def score_frozen(results: pd.DataFrame, model: FleetModel) -> tuple[pd.DataFrame
     return out, summary | _abs_error_summary(out, "frozen")
 
 
-__all__ = ["ALPHA", "ATTRIBUTE_TESTS", "EXTENSIONS", "FleetAnalysis", "Specification", "analyse", "choose_extensions", "cross_validate",
-           "diagnose_fleet", "grouped_folds", "implausible_for_a_conventional_car", "score_frozen"]
+__all__ = ["ALPHA", "ATTRIBUTE_TESTS", "EXTENSIONS", "FleetAnalysis", "Specification", "analyse", "choose_extensions",
+           "cross_validate", "diagnose_fleet", "grouped_folds", "holm", "implausible_for_a_conventional_car",
+           "score_frozen", "vehicle_bootstrap_interval"]
