@@ -44,26 +44,20 @@ from benchkit.maps.artefact import find_default_artefact
 from benchkit.maps.lookup import MapLookup
 
 
-def _vehicle_means(x, y, groups):
-    m = pd.DataFrame({"x": x, "y": y, "g": groups}).groupby("g").mean()
-    z = (m["x"] - m["x"].mean()) / m["x"].std(ddof=0)
-    return z.to_numpy(), m["y"].to_numpy(), m
-
-
 def _m_on_vehicle_means(norm):
     """An M-estimator (``norm``) slope of the vehicle-mean error on the standardised vehicle-mean
     attribute, its Wald p on (vehicles - 2) degrees of freedom."""
     def test(x, y, groups):
-        z, ym, _ = _vehicle_means(x, y, groups)
-        fit = sm.RLM(ym, sm.add_constant(z), M=norm()).fit()
-        p = 2 * stats.t.sf(abs(fit.params[1] / fit.bse[1]), len(ym) - 2)
+        m, z = fa.vehicle_means(x, y, groups)
+        fit = sm.RLM(m["y"].to_numpy(), sm.add_constant(z.to_numpy()), M=norm()).fit()
+        p = 2 * stats.t.sf(abs(fit.params[1] / fit.bse[1]), len(m) - 2)
         return float(fit.params[1]), float(p), "{target} error on {col}, vehicle means, " + norm.__name__
     return test
 
 
 def _kendall_on_vehicle_means(x, y, groups):
-    z, ym, m = _vehicle_means(x, y, groups)
-    return float(np.polyfit(z, ym, 1)[0]), float(stats.kendalltau(m["x"], m["y"]).pvalue), \
+    m, z = fa.vehicle_means(x, y, groups)
+    return float(np.polyfit(z, m["y"], 1)[0]), float(stats.kendalltau(m["x"], m["y"]).pvalue), \
         "Kendall's tau of the {target} error on {col}, vehicle means"
 
 
@@ -103,8 +97,6 @@ def main() -> None:
         res = pd.DataFrame(run_fleet(ft.rows.to_dict("records"), MapLookup(art.maps, "piecewise"), be))
     merged = ft.rows.merge(res.drop(columns=["make", "model", "test_vehicle_id"]), on="row")
     ok = merged[merged["error"] == ""]
-    n_groups = len(set(fa._scorable(ok)[0]["test_vehicle_id"]))
-
     alone = []
     for s in CANDIDATES:
         a = fa.analyse(ok, spec=s)
@@ -114,6 +106,7 @@ def main() -> None:
         print(f"{s}: " + " / ".join(f"{v:.1f}" for v in fig.values()) + f"  {alone[-1]['folds_choosing']}")
 
     au = audit_choice(ok, CANDIDATES, workers=args.workers)
+    n_groups = au.per_car["test_vehicle_id"].nunique()
     out = {"table": args.table, "cars": len(au.per_car), "test_vehicles": n_groups,
            "targets_pct": TARGETS_PCT, "each_specification_alone": alone,
            "choice_cross_validated": {k: round(v, 2) for k, v in au.figures_pct.items()},

@@ -414,8 +414,8 @@ def test_the_audit_forecasts_a_held_out_vehicle_as_analyse_does():
     au = audit_choice(t, (Specification(),))
     m = a.table.merge(au.per_car, on="row")
     assert len(m) == len(t)
-    np.testing.assert_allclose(m["ftp_err_pct"], m["extended_ftp_err_pct"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(m["hwfet_err_pct"], m["extended_hwfet_err_pct"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(m["audited_ftp_err_pct"], m["extended_ftp_err_pct"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(m["audited_hwfet_err_pct"], m["extended_hwfet_err_pct"], rtol=0, atol=1e-9)
 
 
 def test_the_audit_never_shows_a_held_out_vehicle_to_the_choice(monkeypatch):

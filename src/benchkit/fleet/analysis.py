@@ -116,9 +116,9 @@ def vehicle_bootstrap_interval(abs_err: np.ndarray, vehicles: np.ndarray, q: tup
     of what fitting and choosing would do on other cars is not in it (the cost of choosing is
     measured by :mod:`benchkit.fleet.audit`)."""
     ids = pd.Series(vehicles)
-    if ids.isna().any() or (ids.astype(str).str.strip() == "").any():
-        raise ValueError(f"{int(ids.isna().sum() + (ids.astype(str).str.strip() == '').sum())} car(s) without a "
-                         "test vehicle id: the intervals resample vehicles")
+    missing = ids.isna() | (ids.astype(str).str.strip() == "")
+    if missing.any():
+        raise ValueError(f"{int(missing.sum())} car(s) without a test vehicle id: the intervals resample vehicles")
     codes = pd.factorize(ids.astype(str))[0]
     n_groups = int(codes.max()) + 1
     counts = np.random.default_rng(seed).multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=draws)
@@ -194,12 +194,19 @@ def _varying_groups(x: np.ndarray, groups: np.ndarray) -> int:
     return int(np.sum(per_vehicle != vals[np.argmax(counts)]))
 
 
+def vehicle_means(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[pd.DataFrame, pd.Series]:
+    """Per test vehicle the mean attribute ``x`` and mean error ``y`` (columns "x", "y"), and the
+    vehicles' x standardised (z-scores over vehicles): the one observation per vehicle that the
+    vehicle-level attribute tests use."""
+    m = pd.DataFrame({"x": x, "y": y, "g": groups}).groupby("g").mean()
+    return m, (m["x"] - m["x"].mean()) / m["x"].std(ddof=0)
+
+
 def _rank_over_vehicles(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[float, float, str]:
     """Spearman's rank correlation of the vehicles' mean error with their mean attribute value
     (one observation per test vehicle); effect: the least-squares slope of the same vehicle
     means per SD of the attribute [points of error]."""
-    m = pd.DataFrame({"x": x, "y": y, "g": groups}).groupby("g").mean()
-    z = (m["x"] - m["x"].mean()) / m["x"].std(ddof=0)
+    m, z = vehicle_means(x, y, groups)
     slope = float(np.polyfit(z, m["y"], 1)[0])
     return slope, float(stats.spearmanr(m["x"], m["y"]).pvalue), ("Spearman rank test of the {target} error "
                                                                     "on {col}, vehicle means (effect per SD)")
@@ -376,4 +383,4 @@ def score_frozen(results: pd.DataFrame, model: FleetModel) -> tuple[pd.DataFrame
 
 __all__ = ["ALPHA", "ATTRIBUTE_TESTS", "EXTENSIONS", "FleetAnalysis", "Specification", "analyse", "choose_extensions",
            "cross_validate", "diagnose_fleet", "grouped_folds", "holm", "implausible_for_a_conventional_car",
-           "score_frozen", "vehicle_bootstrap_interval"]
+           "score_frozen", "vehicle_bootstrap_interval", "vehicle_means"]

@@ -28,11 +28,12 @@ from benchkit.fleet.models import FleetModel
 TARGETS_PCT = {"ftp_median": 5.0, "ftp_p90": 10.0, "hwfet_median": 5.0, "hwfet_p90": 10.0}
 
 
-def figures(summary: dict) -> dict:
-    """FTP and HWFET median and 90th-percentile |error| [%] of an analysis summary: its extended
-    model's, or its baseline's where the analysis named no extension."""
-    pre = "extended" if "extended_ftp_median_abs_err_pct" in summary else "baseline"
-    return {f"{c}_{q}": float(summary[f"{pre}_{c}_{q}_abs_err_pct"]) for c in ("ftp", "hwfet") for q in ("median", "p90")}
+def figures(summary: dict, prefix: str | None = None, suffix: str = "") -> dict:
+    """FTP and HWFET median and 90th-percentile |error| [%] of a summary's ``prefix`` model
+    (default: its extended model's, or its baseline's where the analysis named no extension);
+    ``suffix`` "_ci90" gives their intervals instead."""
+    pre = prefix or ("extended" if "extended_ftp_median_abs_err_pct" in summary else "baseline")
+    return {f"{c}_{q}": summary[f"{pre}_{c}_{q}_abs_err_pct{suffix}"] for c in ("ftp", "hwfet") for q in ("median", "p90")}
 
 
 def worst_against_targets(fig: dict) -> tuple[float, float]:
@@ -47,7 +48,7 @@ def worst_against_targets(fig: dict) -> tuple[float, float]:
 class ChoiceAudit:
     """Held-out errors of choosing the specification inside the cross-validation."""
 
-    per_car: pd.DataFrame  # row, test_vehicle_id, chosen (index into candidates), ftp_err_pct, hwfet_err_pct
+    per_car: pd.DataFrame  # row, test_vehicle_id, chosen (index into candidates), audited_{ftp,hwfet}_err_pct
     figures_pct: dict  # held-out |error| [%], keys as :func:`figures`
     figures_ci90_pct: dict  # their 90 % intervals over test vehicles (the errors resampled, not refitted)
     times_chosen: dict[int, int] = field(default_factory=dict)  # candidate index -> held-out vehicles
@@ -62,9 +63,9 @@ def _outer_fold(args) -> pd.DataFrame:
     scores = [criterion(figures(a.summary)) for a in runs]
     best = min(range(len(scores)), key=scores.__getitem__)  # full ties: the earlier candidate
     pred = FleetModel.from_dict(runs[best].summary["model"]).predict(te)  # that analysis' final model
+    errors = fa._errors(pred, te, "audited")
     return pd.DataFrame({"row": te["row"].to_numpy(), "test_vehicle_id": te["test_vehicle_id"].to_numpy(),
-                         "chosen": best, "ftp_err_pct": 100 * (pred.ftp - te["ftp_mpg"].to_numpy()) / te["ftp_mpg"].to_numpy(),
-                         "hwfet_err_pct": 100 * (pred.hwfet - te["hwfet_mpg"].to_numpy()) / te["hwfet_mpg"].to_numpy()})
+                         "chosen": best, **{f"audited_{c}_err_pct": errors[f"audited_{c}_err_pct"] for c in ("ftp", "hwfet")}})
 
 
 def audit_choice(results: pd.DataFrame, candidates: tuple[fa.Specification, ...],
@@ -89,12 +90,7 @@ def audit_choice(results: pd.DataFrame, candidates: tuple[fa.Specification, ...]
     else:
         parts = [_outer_fold(j) for j in jobs]
     per_car = pd.concat(parts, ignore_index=True)
-    fig, ci = {}, {}
-    for c in ("ftp", "hwfet"):
-        has = per_car[f"{c}_err_pct"].notna()
-        e = per_car.loc[has, f"{c}_err_pct"].abs().to_numpy()
-        fig[f"{c}_median"], fig[f"{c}_p90"] = float(np.median(e)), float(np.percentile(e, 90))
-        lo_hi = fa.vehicle_bootstrap_interval(e, per_car.loc[has, "test_vehicle_id"].to_numpy())
-        ci[f"{c}_median"], ci[f"{c}_p90"] = [float(v) for v in lo_hi[0]], [float(v) for v in lo_hi[1]]
+    summary = fa._abs_error_summary(per_car, "audited")
     chosen = per_car.groupby("test_vehicle_id")["chosen"].first().value_counts().sort_index()
-    return ChoiceAudit(per_car, fig, ci, {int(i): int(n) for i, n in chosen.items()})
+    return ChoiceAudit(per_car, figures(summary, "audited"), figures(summary, "audited", "_ci90"),
+                       {int(i): int(n) for i, n in chosen.items()})
