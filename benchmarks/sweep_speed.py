@@ -62,7 +62,7 @@ def main() -> None:
     spec = read_spec(tmp / "bench.toml")
     t = time.perf_counter()
     base = build_base(spec)
-    from benchkit.sim.kernel import warm_up
+    from benchkit.sim.compiled import warm_up
 
     warm_up()
     print(f"{n_side ** 3} variants over NEDC; base car built in {time.perf_counter() - t:.1f} s; "

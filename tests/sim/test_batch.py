@@ -8,34 +8,31 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchkit.maps import MapLookup, build_maps
-from benchkit.reduce.campaign import ReduceSettings, reduce_campaign
+from benchkit.maps import MapLookup
 from benchkit.sim.batch import simulate_batch
 from benchkit.sim.cycles import get_cycle
-from benchkit.sim.loop import (
-    simulate_python as simulate,  # the Python reference: the batch runs the kernel
-)
+from benchkit.sim.loop import simulate
 from benchkit.sim.presets import paper_car
 
 
 @pytest.fixture(scope="module")
-def setup(paper_campaign, tmp_path_factory):
-    res = reduce_campaign(paper_campaign, tmp_path_factory.mktemp("p"), ReduceSettings(workers=1))
-    maps = build_maps(pd.read_parquet(f"{res.out_dir}/points.parquet"), campaign=res.campaign)
+def setup(sim_maps):
+    maps = sim_maps
     look = {b: MapLookup(maps, "piecewise", bound=b).torque_loss_nm for b in ("mean", "lower", "upper")}
     return paper_car(look["mean"]), look
 
 
-def test_batch_matches_single_runs(setup):
+def test_batch_matches_single_runs(setup, implementation):
     car, look = setup
     cyc = get_cycle("udc")
     masses = np.array([car.mass_kg, car.mass_kg + 250.0, car.mass_kg])
     i0s = np.array([car.final_drive_ratio, car.final_drive_ratio, 6.2])
     blend = np.array([0.0, 0.0, 0.0])
-    batch = simulate_batch(car, cyc, "driver", mass_kg=masses, final_drive_ratio=i0s, loss_blend=blend)
+    batch = simulate_batch(car, cyc, "driver", mass_kg=masses, final_drive_ratio=i0s, loss_blend=blend,
+                           implementation=implementation)
     for j in range(3):
         single = simulate(replace(car, mass_kg=masses[j], final_drive_ratio=i0s[j]), cyc, "driver")
-        # same equations in the same order: only floating-point summation order may differ
+        # the same loop: compiled or plain Python, only floating-point rounding may differ
         assert batch["l_per_100km"][j] == pytest.approx(single.l_per_100km, rel=1e-9)
         assert batch["distance_km"][j] == pytest.approx(single.distance_km, rel=1e-9)
     assert batch["l_per_100km"][1] > batch["l_per_100km"][0]  # heavier car, more fuel
@@ -65,7 +62,7 @@ def test_batch_reproduces_the_energy_audit_and_the_new_parameters(setup):
     variant = replace(car, ratio_min=0.5, ratio_max=2.2, road=RoadLoad(1.2 * car.road.f0_n, 1.2 * car.road.f1_n_per_kmh,
                                                                         1.2 * car.road.f2_n_per_kmh2),
                       schedule=SpeedSchedule(s.vehicle_speeds_kmh, s.throttles_pct,
-                                             [[1.1 * x for x in row] for row in s.input_speed_rpm]))
+                                             [[1.1 * x for x in row] for row in s.input_speed_rpm], axis=s.axis))
     for j, dl in enumerate((car, variant)):
         single = simulate(dl, cyc, "driver")
         # same equations in the same order; the schedule factor is applied after the bilinear
@@ -152,11 +149,11 @@ def test_borrowed_views_take_arrays_only():
     from numba import njit
     from numba.core.errors import TypingError
 
-    from benchkit.sim.kernel import _borrowed
+    from benchkit.sim.jit import _borrowed_intrinsic
 
     @njit
     def f(x):
-        return _borrowed(x)
+        return _borrowed_intrinsic(x)
 
     with pytest.raises((TypeError, TypingError), match="takes an array"):
         f(1.0)

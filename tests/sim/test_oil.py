@@ -5,11 +5,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-import pandas as pd
 import pytest
 
-from benchkit.maps import MapLookup, build_maps
-from benchkit.reduce.campaign import ReduceSettings, reduce_campaign
+from benchkit.maps import MapLookup
 from benchkit.sim.cycles import get_cycle
 from benchkit.sim.loop import simulate
 from benchkit.sim.oil import ThermalOil
@@ -17,33 +15,45 @@ from benchkit.sim.presets import paper_car
 
 
 @pytest.fixture(scope="module")
-def car(paper_campaign, tmp_path_factory):
-    res = reduce_campaign(paper_campaign, tmp_path_factory.mktemp("p"), ReduceSettings(workers=1))
-    maps = build_maps(pd.read_parquet(f"{res.out_dir}/points.parquet"), campaign=res.campaign)
-    return paper_car(MapLookup(maps, "piecewise").torque_loss_nm)
+def car(sim_maps):
+    return paper_car(MapLookup(sim_maps, "piecewise").torque_loss_nm)
 
 
-def test_oil_warms_from_its_start(car):
+def test_oil_warms_from_its_start(car, implementation):
     oil = ThermalOil(initial_c=69.0)
-    r = simulate(replace(car, oil=oil), get_cycle("hwfet"), "driver")
+    r = simulate(replace(car, oil=oil), get_cycle("hwfet"), "driver", implementation=implementation)
     theta = r.series["oil_temp_c"].to_numpy()
     assert theta[0] == 69.0 and theta[-1] > 75.0  # the CVT's loss heat and the warmer heat it
     assert np.all(np.diff(theta) > -0.01)  # no cooling below the thermostat on this cycle
-    assert np.isnan(simulate(car, get_cycle("eudc"), "driver").series["oil_temp_c"]).all()  # not tracked
+    # the recorded temperature follows the model's own step, written here from its equation:
+    # C dθ/dt = P_loss + G_w (θ_cool - θ) - G_a (θ - θ_amb), explicit, P_loss = loss x CVT input speed
+    s = r.series
+    k = 3000
+    w_p = s["cvt_input_speed_rpm"].to_numpy() * np.pi / 30.0
+    p_loss = s["cvt_loss_nm"].iloc[k] * 0.5 * (w_p[k] + w_p[k + 1])
+    q = p_loss + oil.warmer_w_per_k * (oil.coolant_c - theta[k]) - oil.cooler_w_per_k * (theta[k] - oil.ambient_c)
+    assert theta[k + 1] == pytest.approx(theta[k] + 0.1 * q / oil.heat_capacity_j_per_k, abs=2e-3)
+    untracked = simulate(car, get_cycle("eudc"), "driver", implementation=implementation)
+    assert np.isnan(untracked.series["oil_temp_c"]).all()  # not tracked
 
 
-def test_temperature_dependent_loss_changes_fuel(car):
-    base = car.cvt_loss
-
-    def thinner_when_hot(ratio, n, t, oil_c):
-        return base(ratio, n, t) * (1.0 + 0.01 * (80.0 - oil_c))  # 1 %/K less loss when hotter
-
-    cold = simulate(replace(car, oil=ThermalOil(initial_c=40.0), cvt_loss_oil=thinner_when_hot), get_cycle("hwfet"))
-    warm = simulate(replace(car, oil=ThermalOil(initial_c=100.0), cvt_loss_oil=thinner_when_hot), get_cycle("hwfet"))
+def test_temperature_dependent_loss_changes_fuel(car, implementation):
+    # the kernel's oil law: loss x max(0, 1 + k (oil - 80 °C)); k < 0: less loss when hotter
+    law = {"oil_loss_per_k": -0.01, "oil_loss_ref_c": 80.0}
+    cold = simulate(replace(car, oil=ThermalOil(initial_c=40.0), **law), get_cycle("hwfet"),
+                    implementation=implementation)
+    warm = simulate(replace(car, oil=ThermalOil(initial_c=100.0), **law), get_cycle("hwfet"),
+                    implementation=implementation)
     assert cold.l_per_100km > warm.l_per_100km
     assert abs(cold.audit_residual) < 0.005 and abs(warm.audit_residual) < 0.005
+    # the law as written: at the first moving step the loss is the map's times the factor
+    s, base = cold.series, car.cvt_loss
+    k = int(np.flatnonzero(s["cvt_input_torque_nm"].abs() > 5)[0])
+    want = base(s["ratio"].iloc[k], s["cvt_input_speed_rpm"].iloc[k], s["cvt_input_torque_nm"].iloc[k])
+    factor = 1.0 - 0.01 * (s["oil_temp_c"].iloc[k] - 80.0)
+    assert s["cvt_loss_nm"].iloc[k] == pytest.approx(want * factor, rel=1e-9)
 
 
 def test_oil_loss_needs_an_oil_model(car):
     with pytest.raises(ValueError, match="oil"):
-        simulate(replace(car, cvt_loss_oil=lambda r, n, t, o: 0.0), get_cycle("eudc"))
+        replace(car, oil_loss_per_k=0.01)

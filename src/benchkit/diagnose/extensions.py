@@ -62,30 +62,23 @@ def _ratio(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     s = dl.schedule
     z = [[n * float(np.exp(e["log_ratio_bias"] + e["log_ratio_per_kmh"] * v)) for n in row]
          for v, row in zip(s.vehicle_speeds_kmh, s.input_speed_rpm)]
-    return replace(dl, schedule=SpeedSchedule(s.vehicle_speeds_kmh, s.throttles_pct, z, source="learned from drum"))
+    return replace(dl, schedule=SpeedSchedule(s.vehicle_speeds_kmh, s.throttles_pct, z, source="learned from drum",
+                                              axis=s.axis))
 
 
 @register("oil_temperature", lambda e: f"CVT loss x (1 {e['loss_change_per_k']:+.4f} (oil - 80 C)) with benchkit's "
                                         "oil-temperature model, started at each test's measured oil temperature")
 def _oil(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
-    base, k = dl.cvt_loss, e["loss_change_per_k"]
-
-    def loss(ratio, n, t, oil_c):
-        return base(ratio, n, t) * max(0.0, 1.0 + k * (oil_c - 80.0))
-
-    return replace(dl, oil=ThermalOil(initial_c=float(log.channels["oil_temp_c"][0])), cvt_loss_oil=loss)
+    # the kernel's oil law: loss x max(0, 1 + k (oil - 80 °C)) along benchkit's oil model
+    return replace(dl, oil=ThermalOil(initial_c=float(log.channels["oil_temp_c"][0])),
+                   oil_loss_per_k=float(e["loss_change_per_k"]), oil_loss_ref_c=80.0)
 
 
 @register("speed_interpolation", lambda e: f"CVT loss varying across speed: piecewise map + {e['weight']:.3g} x "
                                             "(interpolated - piecewise)")
 def _interp(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
-    pw, ip, w = dl.cvt_loss, ctx["loss_interpolated"], e["weight"]
-
-    def loss(ratio, n, t):
-        a = pw(ratio, n, t)
-        return np.maximum(a + w * (ip(ratio, n, t) - a), 0.0)
-
-    return replace(dl, cvt_loss=loss)
+    # the kernel's loss law: max(0, L_rule + w (L_interpolated - L_rule)) on the same map tables
+    return replace(dl, loss_interp_weight=float(e["weight"]))
 
 
 #: the order :func:`extend` applies extensions in: the oil-temperature law scales whatever loss

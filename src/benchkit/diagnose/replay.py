@@ -8,7 +8,8 @@ throttle open, |acceleration| < 0.5 m/s²) the model is asked what it would need
   wheels, through the CVT map's loss, plus accessories) -> road load and CVT-loss causes;
 * ``fuel_residual_rel``: measured fuel flow over the fuel map's at the measured speed and torque,
   minus 1 -> the engine map;
-* ``ratio_residual_log``: ln(measured ratio / the schedule's ratio at the same speed and pedal)
+* ``ratio_residual_log``: ln(measured ratio / the schedule's ratio at the same speed and the
+  measured throttle opening, Eq. 46; at the model's pedal for a schedule keyed by pedal)
   -> ratio tracking;
 
 with the covariates the cause tests need (oil temperature, speed, the map's loss, the difference
@@ -22,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.io.drum import DrumLog
-from benchkit.sim.engine import RPM_TO_RADS
+from benchkit.sim.physics import RPM_TO_RADS
 from benchkit.sim.interp import bilinear_array
 from benchkit.sim.model import Driveline
 
@@ -77,7 +78,8 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     to_lph = 3.6 / dl.fuel_density_kg_per_l
     pedal = np.clip(100.0 * f_wheel / np.array([dl.force_available_n(x) for x in v]), 0.0, 100.0)
     s = dl.schedule
-    n_target = bilinear_array(s.vehicle_speeds_kmh, s.throttles_pct, s.input_speed_rpm, v * 3.6, pedal)
+    alpha = pedal if s.axis == "pedal_pct" else ch["throttle_pct"]  # Eq. 46: i = i(u_a, alpha)
+    n_target = bilinear_array(s.vehicle_speeds_kmh, s.throttles_pct, s.input_speed_rpm, v * 3.6, alpha)
     ratio_model = np.clip(n_target * RPM_TO_RADS * r / (np.maximum(v, 0.1) * i0), dl.ratio_min, dl.ratio_max)
     n_model = n_e * ratio_model / np.maximum(ratio, 1e-6)
     acc_model = np.interp(n_model, [x for x, _ in eng.accessory], [y for _, y in eng.accessory])

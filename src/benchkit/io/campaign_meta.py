@@ -17,7 +17,7 @@ from pydantic import (
 from benchkit.io.errors import InputError, pydantic_problem, read_json_object
 
 
-class ExpCurve(BaseModel):
+class ExpCurveSpec(BaseModel):
     """T = a exp(b n) [N·m], n in r/min (Eq. 37-38)."""
 
     model_config = ConfigDict(extra="forbid")
@@ -25,9 +25,9 @@ class ExpCurve(BaseModel):
     b: float
 
 
-class OutputEquipmentLoss(BaseModel):
+class OutputEquipmentLossSpec(BaseModel):
     model_config = ConfigDict(extra="allow")
-    curves: list[ExpCurve] = Field(min_length=2, max_length=2)
+    curves: list[ExpCurveSpec] = Field(min_length=2, max_length=2)
     speed: Literal["input", "output"] = "input"
 
 
@@ -49,7 +49,7 @@ class CampaignMeta(BaseModel):
     sample_rate_hz: PositiveFloat
     oil_temp_setpoint_c: float
     oil_temp_tolerance_c: PositiveFloat
-    output_equipment_loss: Optional[OutputEquipmentLoss] = None
+    output_equipment_loss: Optional[OutputEquipmentLossSpec] = None
     # benchkit extensions (optional)
     run_duration_s: PositiveFloat = 10.0
     sensors: dict[str, SensorSpec] = Field(default_factory=dict)

@@ -8,7 +8,7 @@ back unchanged. File references (fuel map, full load, schedules) are resolved re
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
 from pydantic import (
     BaseModel,
@@ -22,7 +22,7 @@ from pydantic import (
 from benchkit.io.errors import InputError, pydantic_problem, read_json_object
 
 
-class RoadLoad(BaseModel):
+class RoadLoadSpec(BaseModel):
     """F = f0 + f1 u + f2 u² [N], u in km/h (Eq. 47 convention)."""
 
     model_config = ConfigDict(extra="allow")
@@ -31,7 +31,7 @@ class RoadLoad(BaseModel):
     f2_n_per_kmh2: float = Field(ge=0)
 
 
-class Inertia(BaseModel):
+class InertiaSpec(BaseModel):
     model_config = ConfigDict(extra="allow")
     engine: float = Field(ge=0, description="J_B: flywheel, TC pump, TCC primary [kg·m²]")
     cvt_input: float = Field(ge=0, description="J_p: primary pulley, planetary set, turbine [kg·m²]")
@@ -55,6 +55,22 @@ class TorqueConverterSpec(BaseModel):
         return self
 
 
+class StandstillSpec(BaseModel):
+    """What the TCU does at standstill with the brake held: ``drive`` (the converter stalls against
+    the held car, the default) or ``neutral`` (neutral-idle control: the forward clutch opens and
+    the engine idles against ``drag_torque_nm`` at the converter pump) [N·m]."""
+
+    model_config = ConfigDict(extra="allow")
+    mode: Literal["drive", "neutral"] = "drive"
+    drag_torque_nm: float = Field(0.0, ge=0, lt=1000)
+
+    @model_validator(mode="after")
+    def _drag_for_neutral(self):
+        if self.mode == "neutral" and "drag_torque_nm" not in self.model_fields_set:
+            raise ValueError("standstill mode 'neutral' needs drag_torque_nm (the drag at the pump, N·m)")
+        return self
+
+
 class EngineSpec(BaseModel):
     model_config = ConfigDict(extra="allow")
     fuel_map: str
@@ -75,8 +91,8 @@ class VehicleSpec(BaseModel):
     final_drive_ratio: PositiveFloat
     ratio_min: PositiveFloat
     ratio_max: PositiveFloat
-    road_load: RoadLoad
-    inertia_kgm2: Inertia
+    road_load: RoadLoadSpec
+    inertia_kgm2: InertiaSpec
     n_wheels: int = Field(4, ge=2)
     tcc_lock_kmh: float = 20.0
     tcc_unlock_kmh: float = 15.0
@@ -85,6 +101,7 @@ class VehicleSpec(BaseModel):
     engine: EngineSpec
     cvt_schedule: Optional[str] = None
     torque_converter: Optional[TorqueConverterSpec] = None
+    standstill: StandstillSpec = Field(default_factory=StandstillSpec)
 
     @model_validator(mode="after")
     def _ranges(self):

@@ -1,9 +1,8 @@
-"""Many variants of one driveline over one cycle in one call: the compiled kernel
-(``benchkit.sim.kernel``) over a parameter matrix, or the Python loop per variant where the
-loss map cannot be compiled.
+"""Many variants of one driveline over one cycle in one call: the kernel
+(``benchkit.sim.kernel``, the one time loop) over a parameter matrix.
 
-The physics are those of :func:`benchkit.sim.loop.simulate`, step for step, energy audit
-included; ``tests/sim/test_batch.py`` checks that a batch reproduces single runs. What may
+The physics are those of :func:`benchkit.sim.loop.simulate`, energy audit included
+(``tests/sim/test_batch.py`` checks that a batch reproduces single runs). What may
 vary per variant (:data:`BATCH_PARAMETERS`): test mass, final-drive ratio, the ratio range, the CVT loss map anywhere between the lower and upper bound maps
 (``loss_blend`` in [-1, 1]: -1 lower, 0 mean, +1 upper), a factor on the schedule's target
 input speed and a factor on the road-load coefficients. The schedule table itself is the base
@@ -20,16 +19,9 @@ import numpy as np
 import pandas as pd
 
 from benchkit.sim.cycles import Cycle
-from benchkit.sim.loop import (
-    AUDIT,
-    MAX_DT_S,
-    audit_from_kernel,
-    audit_residual,
-    simulate_python,
-    trace_from_kernel,
-)
+from benchkit.sim.kernel_inputs import OUT
+from benchkit.sim.loop import AUDIT, IMPLEMENTATIONS, MAX_DT_S, audit_from_kernel, audit_residual, trace_from_kernel
 from benchkit.sim.model import CvtLoss, Driveline
-from benchkit.sim.road import RoadLoad
 
 #: what may vary per variant, with the base value each defaults to (None: the driveline's)
 BATCH_PARAMETERS = {"mass_kg": None, "final_drive_ratio": None, "ratio_min": None, "ratio_max": None,
@@ -43,7 +35,7 @@ BATCH_COLUMNS = (*BATCH_PARAMETERS, "fuel_l", "distance_km", "l_per_100km", "max
 def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_kg=None, final_drive_ratio=None,
                    loss_blend=None, lower_loss: CvtLoss | None = None, upper_loss: CvtLoss | None = None,
                    ratio_min=None, ratio_max=None, schedule_speed_scale=None, road_load_scale=None,
-                   dt_s: float = 0.1, threads: int = 1) -> pd.DataFrame:
+                   dt_s: float = 0.1, threads: int = 1, implementation: str = "compiled") -> pd.DataFrame:
     """Run every variant over ``cycle``; one row per variant, columns :data:`BATCH_COLUMNS`.
 
     Parameters
@@ -61,15 +53,16 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
         with more than one thread picks numba's threading layer for the process: a fork-safe
         one unless ``NUMBA_THREADING_LAYER`` says otherwise (``compiled._prefer_fork_safe_threads``)
 
-    The compiled kernel runs when ``cvt_loss`` of ``base`` and the bound lookups are
-    ``MapLookup`` methods on one grid (``compiled.stacked_tables``); otherwise each variant runs
-    the Python loop, with the same results.
+    implementation : ``compiled`` or ``python`` (the same kernel source as plain Python)
+
+    ``cvt_loss`` of ``base`` and the bound lookups must be map lookups on one grid
+    (``compiled.stacked_tables``).
     """
     if not 0.0 < dt_s <= MAX_DT_S:
         raise ValueError(f"time step dt_s = {dt_s:g} s: benchkit's forward model needs 0 < dt_s <= {MAX_DT_S:g} s")
     m = base
-    if m.oil is not None or m.cvt_loss_oil is not None:
-        raise ValueError("simulate_batch does not model oil temperature; use simulate for such a driveline")
+    if implementation not in IMPLEMENTATIONS:
+        raise ValueError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}")
     given = {"mass_kg": mass_kg, "final_drive_ratio": final_drive_ratio, "ratio_min": ratio_min,
              "ratio_max": ratio_max, "loss_blend": loss_blend, "schedule_speed_scale": schedule_speed_scale,
              "road_load_scale": road_load_scale}
@@ -93,11 +86,12 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
     par = np.column_stack([mass, i0, r_lo, r_hi, blend, n_scale, rl_scale * m.road.f0_n,
                            rl_scale * m.road.f1_n_per_kmh, rl_scale * m.road.f2_n_per_kmh2])
     maps = compiled.stacked_tables(m.cvt_loss, lower_loss, upper_loss)
-    if maps is not None:
-        out, _, n_steps = compiled.run_compiled(m, cycle, mode, dt_s, par, maps, threads=threads)
-        rows = [_row_from_kernel(o, dt_s, n_steps, m.fuel_density_kg_per_l) for o in out]
-    else:
-        rows = [_row_from_python(m, cycle, mode, dt_s, p, lower_loss, upper_loss) for p in par]
+    if maps is None:
+        raise ValueError("simulate_batch needs map lookups on one grid for cvt_loss and the bound maps "
+                         "(benchkit.maps.MapLookup, or benchkit.sim.compiled.tabulate_loss)")
+    out, _, n_steps = compiled.run_compiled(m, cycle, mode, dt_s, par, maps, threads=threads,
+                                            implementation=implementation)
+    rows = [_row_from_kernel(o, dt_s, n_steps, m.fuel_density_kg_per_l) for o in out]
     cols = {"mass_kg": mass, "final_drive_ratio": i0, "ratio_min": r_lo, "ratio_max": r_hi, "loss_blend": blend,
             "schedule_speed_scale": n_scale, "road_load_scale": rl_scale}
     frame = pd.DataFrame(rows)
@@ -114,39 +108,7 @@ def _finish(row: dict) -> dict:
 
 
 def _row_from_kernel(o: np.ndarray, dt_s: float, n_steps: int, rho: float) -> dict:
-    from benchkit.sim.kernel import OUT
-
     a = dict(zip(OUT, o))
     row = {"fuel_l": a["fuel_g"] / 1000.0 / rho, "distance_km": a["distance_km"],
            **trace_from_kernel(o, dt_s, n_steps), **audit_from_kernel(o)}
     return _finish(row)
-
-
-def _blended(mean: CvtLoss, lower: CvtLoss | None, upper: CvtLoss | None, blend: float) -> CvtLoss:
-    if blend == 0.0:
-        return mean
-    if blend == -1.0:
-        return lower
-    if blend == 1.0:
-        return upper
-
-    def loss(ratio, n, t):
-        x = mean(ratio, n, t)
-        if blend > 0.0:
-            return x + blend * (upper(ratio, n, t) - x)
-        return x + blend * (x - lower(ratio, n, t))
-
-    return loss
-
-
-def _row_from_python(m: Driveline, cycle: Cycle, mode: str, dt_s: float, p: np.ndarray, lower, upper) -> dict:
-    from dataclasses import replace
-
-    dl = replace(m, mass_kg=p[0], final_drive_ratio=p[1], ratio_min=p[2], ratio_max=p[3],
-                 cvt_loss=_blended(m.cvt_loss, lower, upper, float(p[4])), road=RoadLoad(p[6], p[7], p[8]))
-    if p[5] != 1.0:
-        s = m.schedule
-        dl = replace(dl, schedule=type(s)(s.vehicle_speeds_kmh, s.throttles_pct,
-                                          [[x * p[5] for x in row] for row in s.input_speed_rpm], s.source))
-    r = simulate_python(dl, cycle, mode, dt_s)
-    return _finish({"fuel_l": r.fuel_l, "distance_km": r.distance_km, **r.trace, **r.audit})

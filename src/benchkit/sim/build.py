@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from benchkit.io.errors import InputError
+from benchkit.io.tables import read_throttle_map
 from benchkit.io.vehicle import VehicleSpec
 from benchkit.sim.engine import engine_from_files
-from benchkit.sim.model import CvtLoss, Driveline
+from benchkit.sim.model import CvtLoss, Driveline, Standstill
 from benchkit.sim.presets import default_torque_converter, variogram_for
 from benchkit.sim.road import RoadLoad
 from benchkit.sim.schedule import SpeedSchedule, read_schedule_csv
@@ -28,6 +30,8 @@ def driveline_from_vehicle(spec: VehicleSpec, base_dir: str | Path, cvt_loss: Cv
     e = spec.engine
     engine = engine_from_files(base / e.fuel_map, base / e.full_load, e.accessory_torque_nm, e.fuel_cutoff_rpm,
                                spec.idle_speed_rpm)
+    if e.throttle_map is not None:  # the measured T_e(alpha, n) replaces the default linear map (Eq. 1)
+        engine = replace(engine, throttle_map=read_throttle_map(base / e.throttle_map))
     tc = (TorqueConverter.from_table(spec.torque_converter.speed_ratio, spec.torque_converter.torque_ratio,
                                      spec.torque_converter.capacity_factor_rpm_per_sqrt_nm)
           if spec.torque_converter is not None else default_torque_converter())
@@ -38,7 +42,9 @@ def driveline_from_vehicle(spec: VehicleSpec, base_dir: str | Path, cvt_loss: Cv
                    ratio_min=spec.ratio_min, ratio_max=spec.ratio_max, j_engine_kgm2=j.engine,
                    j_cvt_input_kgm2=j.cvt_input, j_cvt_output_kgm2=j.cvt_output, j_wheel_kgm2=j.wheel,
                    n_wheels=spec.n_wheels, tcc_lock_kmh=spec.tcc_lock_kmh, tcc_unlock_kmh=spec.tcc_unlock_kmh,
-                   fuel_density_kg_per_l=spec.fuel_density_kg_per_l, notes={"vehicle": spec.name})
+                   fuel_density_kg_per_l=spec.fuel_density_kg_per_l,
+                   standstill=Standstill(spec.standstill.mode, spec.standstill.drag_torque_nm),
+                   notes={"vehicle": spec.name})
     if schedule is None and spec.cvt_schedule is not None:
         schedule = read_schedule_csv(base / spec.cvt_schedule)
     dl.schedule = schedule if schedule is not None else variogram_for(dl)

@@ -1,22 +1,37 @@
-"""The compiled fast path: a :class:`Driveline` and a cycle packed for ``benchkit.sim.kernel``.
+"""A :class:`Driveline` and a cycle packed into the records of ``benchkit.sim.kernel``, and the
+call that runs the kernel, compiled or as plain Python (the same source, ``benchkit.sim.jit``).
 
-It applies when the CVT loss is a map lookup that can hand over its numbers (the owner of the
-``cvt_loss`` method offers ``loss_tables()``, as ``benchkit.maps.MapLookup`` does, with a speed
-rule the kernel knows) and no oil-temperature model is attached. Anything else (a loss written
-as a Python function, the diagnosis's oil extension) runs the Python loop.
+Every driveline benchkit builds runs here: its CVT loss is a map lookup that hands over its
+numbers (``benchkit.maps.MapLookup.loss_tables``, or :func:`tabulate_loss` for a loss written
+as a function), and its oil-temperature model and the diagnosis's loss laws are parameters.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from benchkit.sim.cycles import Cycle
 from benchkit.sim.driver import get_driver
+from benchkit.sim.kernel_inputs import (
+    PAR,
+    ConverterIn,
+    CycleIn,
+    DriverIn,
+    EngineIn,
+    MapIn,
+    OilIn,
+    ScheduleIn,
+    VehicleIn,
+)
 from benchkit.sim.model import CvtLoss, Driveline
 
-#: columns of the per-variant parameter matrix the kernel takes
-PAR = ("mass_kg", "final_drive_ratio", "ratio_min", "ratio_max", "loss_blend", "schedule_speed_scale", "f0_n",
-       "f1_n_per_kmh", "f2_n_per_kmh2")
+__all__ = ["PAR", "IMPLEMENTATIONS", "base_parameters", "can_compile", "cycle_inputs", "loss_tables_of",
+           "model_inputs", "run_compiled", "stacked_tables", "tabulate_loss", "warm_up"]
+
+#: how the kernel runs: compiled by numba, or the same source as plain Python
+IMPLEMENTATIONS = ("compiled", "python")
 
 
 def loss_tables_of(loss: CvtLoss | None):
@@ -28,8 +43,47 @@ def loss_tables_of(loss: CvtLoss | None):
     return get()
 
 
+class TabulatedLoss:
+    """A CVT loss given as a function, sampled onto a piecewise map grid (one band per speed).
+
+    For losses written as Python functions (a test's analytic loss, a user's model): the kernel
+    runs map tables only. ``torque_loss_nm`` evaluates the tables by the map's rules.
+    """
+
+    def __init__(self, fn: CvtLoss, ratios, speeds_rpm, torques_nm):
+        from benchkit.maps.lookup import LossTables
+
+        rl, sp, tq = (np.asarray(a, dtype=float) for a in (ratios, speeds_rpm, torques_nm))
+        z = np.array([[[float(fn(r, s, t)) for t in tq] for r in rl] for s in sp])
+        slope = (z[:, :, -1] - z[:, :, -2]) / (tq[-1] - tq[-2])
+        k_lo = z[:, :, 0] / tq[0]
+        edges = (sp[1:] + sp[:-1]) / 2.0
+        self._tables = LossTables(0, sp, edges, rl, tq, z, slope, k_lo)
+
+    def loss_tables(self):
+        return self._tables
+
+    def torque_loss_nm(self, ratio, input_speed_rpm, input_torque_nm):
+        from benchkit.sim.physics import map_loss_nm
+
+        t = self._tables
+        L, s, k = t.loss_nm[None], t.slope_hi[None], t.k_lo[None]
+        f = np.vectorize(lambda a, b, c: map_loss_nm(0, t.speeds_rpm, t.edges_rpm, t.ratios, t.torques_nm, L, s, k,
+                                                     0.0, float(a), float(b), float(c)))
+        out = f(ratio, input_speed_rpm, input_torque_nm)
+        return float(out) if np.ndim(out) == 0 else out
+
+
+def tabulate_loss(fn: CvtLoss, ratios=(0.378, 0.7, 1.05, 1.5, 2.631),
+                  speeds_rpm=(1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
+                  torques_nm=tuple(float(t) for t in range(20, 201, 20))) -> CvtLoss:
+    """``fn(ratio, speed_rpm, torque_nm)`` as a map lookup the kernel can run (default grid: the
+    paper's test matrix); returns the lookup's ``torque_loss_nm``."""
+    return TabulatedLoss(fn, ratios, speeds_rpm, torques_nm).torque_loss_nm
+
+
 def stacked_tables(mean: CvtLoss, lower: CvtLoss | None = None, upper: CvtLoss | None = None):
-    """The kernel's map tuple (rule, speeds, edges, ratios, torques, loss, slope, k) with the
+    """The kernel's map tables (rule, speeds, edges, ratios, torques, loss, slope, k) with the
     mean, lower and upper maps stacked on a first axis; None where they cannot be compiled or
     do not share one grid and rule. Missing bounds repeat the mean map."""
     tabs = [loss_tables_of(f) if f is not None else None for f in (mean, lower, upper)]
@@ -42,41 +96,66 @@ def stacked_tables(mean: CvtLoss, lower: CvtLoss | None = None, upper: CvtLoss |
                 and all(np.array_equal(getattr(t, a), getattr(m, a)) for a in ("speeds_rpm", "ratios", "torques_nm")))
         if not same:
             return None
-    return (m.speed_rule, m.speeds_rpm, m.edges_rpm, m.ratios, m.torques_nm,
-            np.ascontiguousarray(np.stack([t.loss_nm for t in tabs])),
-            np.ascontiguousarray(np.stack([t.slope_hi for t in tabs])),
-            np.ascontiguousarray(np.stack([t.k_lo for t in tabs])))
+    c = np.ascontiguousarray
+    return (int(m.speed_rule), c(m.speeds_rpm, dtype=float), c(m.edges_rpm, dtype=float), c(m.ratios, dtype=float),
+            c(m.torques_nm, dtype=float), c(np.stack([t.loss_nm for t in tabs]), dtype=float),
+            c(np.stack([t.slope_hi for t in tabs]), dtype=float), c(np.stack([t.k_lo for t in tabs]), dtype=float))
 
 
 def can_compile(model: Driveline) -> bool:
-    return model.oil is None and model.cvt_loss_oil is None and loss_tables_of(model.cvt_loss) is not None
+    """Whether ``model``'s CVT loss hands the kernel its tables (every driveline benchkit builds does)."""
+    return loss_tables_of(model.cvt_loss) is not None
 
 
-def cycle_inputs(cycle: Cycle, mode: str, dt_s: float) -> tuple:
-    """The cycle as the kernel's tuple: dt, v_ref, v_ahead, a_ref [m/s, m/s²], grade, band lo, hi [km/h]."""
+def _require_tables(model: Driveline):
+    maps = stacked_tables(model.cvt_loss)
+    if maps is None:
+        raise ValueError(f"driveline {model.name!r}: its CVT loss is not a map lookup; give a "
+                         "benchkit.maps.MapLookup's torque_loss_nm, or wrap a loss function with "
+                         "benchkit.sim.compiled.tabulate_loss")
+    return maps
+
+
+def cycle_inputs(cycle: Cycle, mode: str, dt_s: float) -> CycleIn:
+    """The cycle on the kernel's time grid (speeds [m/s], acceleration [m/s²], band [km/h])."""
     from benchkit.sim.loop import reference_arrays, tolerance_band
 
     _, v_ref, v_ahead, a_ref, grade = reference_arrays(cycle, get_driver(mode).look_ahead_s, dt_s)
     lo, hi = tolerance_band(v_ref * 3.6, dt_s)
-    return (float(dt_s), v_ref, v_ahead, a_ref, grade, np.ascontiguousarray(lo), np.ascontiguousarray(hi))
+    c = np.ascontiguousarray
+    return CycleIn(float(dt_s), c(v_ref), c(v_ahead), c(a_ref), c(grade), c(lo), c(hi))
 
 
 def model_inputs(m: Driveline, mode: str) -> tuple:
-    """(vehicle, driver, engine, torque converter, schedule) tuples of the kernel."""
+    """(vehicle, driver, engine, converter, schedule, oil) records of the kernel."""
     p = get_driver(mode)
     e, tc, s = m.engine, m.torque_converter, m.schedule
     a = np.asarray(e.accessory, dtype=float)
     f = np.ascontiguousarray
-    veh = (m.wheel_radius_m, m.j_cvt_output_kgm2, float(m.n_wheels), m.j_wheel_kgm2, m.j_engine_kgm2,
-           m.j_cvt_input_kgm2, m.tcc_lock_kmh, m.tcc_unlock_kmh, m.ratio_rate_per_s, m.peak_power_w(),
-           m.peak_torque_nm(), m.fuel_density_kg_per_l)
-    drv = (p.kp_per_s, p.ki_per_s2, p.integral_limit_mps_s, float(p.force_rate_n_per_s))
-    eng = (f(e.speeds_rpm, dtype=float), f(e.max_torque_nm, dtype=float), f(e.motoring_torque_nm, dtype=float),
-           f(a[:, 0]), f(a[:, 1]), f(e.fuel_speeds_rpm, dtype=float), f(e.fuel_torques_nm, dtype=float),
-           f(e.fuel_g_per_s, dtype=float), float(e.fuel_cutoff_rpm), float(e.idle_speed_rpm), float(e.max_speed_rpm))
-    tcv = (f(tc.speed_ratio, dtype=float), f(tc.pump_coeff, dtype=float), f(tc.torque_ratio, dtype=float))
-    sch = (f(s.vehicle_speeds_kmh, dtype=float), f(s.throttles_pct, dtype=float), f(s.input_speed_rpm, dtype=float))
-    return tuple(float(x) for x in veh), tuple(float(x) for x in drv), eng, tcv, sch
+    st = m.standstill
+    veh = VehicleIn(float(m.wheel_radius_m), float(m.j_cvt_output_kgm2), float(m.n_wheels), float(m.j_wheel_kgm2),
+                    float(m.j_engine_kgm2), float(m.j_cvt_input_kgm2), float(m.tcc_lock_kmh), float(m.tcc_unlock_kmh),
+                    float(m.ratio_rate_per_s), float(m.peak_power_w()), float(m.peak_torque_nm()),
+                    float(m.fuel_density_kg_per_l), 1.0 if st.mode == "neutral" else 0.0, float(st.drag_torque_nm))
+    drv = DriverIn(float(p.kp_per_s), float(p.ki_per_s2), float(p.integral_limit_mps_s), float(p.force_rate_n_per_s))
+    eng = EngineIn(*e.throttle_table(), f(a[:, 0]), f(a[:, 1]), f(e.fuel_speeds_rpm, dtype=float), f(e.fuel_torques_nm, dtype=float),
+                   f(e.fuel_g_per_s, dtype=float), float(e.fuel_cutoff_rpm), float(e.idle_speed_rpm),
+                   float(e.max_speed_rpm))
+    tcv = ConverterIn(f(tc.speed_ratio, dtype=float), f(tc.pump_coeff, dtype=float), f(tc.torque_ratio, dtype=float))
+    sch = ScheduleIn(f(s.vehicle_speeds_kmh, dtype=float), f(s.throttles_pct, dtype=float),
+                     f(s.input_speed_rpm, dtype=float), s.axis == "pedal_pct")
+    o = m.oil
+    if o is None:
+        oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0)
+    else:
+        oil = OilIn(1.0, float(o.initial_c), float(o.heat_capacity_j_per_k), float(o.warmer_w_per_k),
+                    float(o.coolant_c), float(o.cooler_w_per_k), float(o.cooler_open_w_per_k), float(o.thermostat_c),
+                    float(o.ambient_c), float(m.oil_loss_per_k), float(m.oil_loss_ref_c))
+    return veh, drv, eng, tcv, sch, oil
+
+
+def map_input(maps: tuple, interp_weight: float = 0.0) -> MapIn:
+    return MapIn(*maps, float(interp_weight))
 
 
 def base_parameters(m: Driveline, nv: int = 1) -> np.ndarray:
@@ -103,28 +182,68 @@ def _prefer_fork_safe_threads() -> None:
         numba.config.THREADING_LAYER = "forksafe"
 
 
-def run_compiled(m: Driveline, cycle: Cycle, mode: str, dt_s: float, par: np.ndarray, maps: tuple,
-                 record: bool = False, threads: int = 1):
+def _kernel(implementation: str):
+    if implementation not in IMPLEMENTATIONS:
+        raise ValueError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}")
+    if implementation == "python":
+        from benchkit.sim.jit import plain
+
+        return plain("benchkit.sim.kernel")
+    from benchkit.sim import kernel
+
+    return kernel
+
+
+def run_compiled(m: Driveline, cycle: Cycle, mode: str, dt_s: float, par: np.ndarray | None = None,
+                 maps: tuple | None = None, record: bool = False, threads: int = 1,
+                 implementation: str = "compiled"):
     """Run the kernel; returns ``(out, series, n_steps)`` (see ``kernel.run_variants``).
 
+    ``par`` defaults to the driveline itself (one variant), ``maps`` to its loss map.
     ``threads`` > 1 spreads the variants over that many of numba's threads (at most numba's
     thread count; no series then): the same numbers, bit for bit, in less wall time.
     """
-    from benchkit.sim.kernel import run_variants, run_variants_threaded
-
+    k = _kernel(implementation)
+    maps = _require_tables(m) if maps is None else maps
+    par = base_parameters(m) if par is None else par
     cyc = cycle_inputs(cycle, mode, dt_s)
-    veh, drv, eng, tcv, sch = model_inputs(m, mode)
+    veh, drv, eng, tcv, sch, oil = model_inputs(m, mode)
+    mp = map_input(maps, m.loss_interp_weight)
     par = np.ascontiguousarray(par, dtype=float)
-    if threads > 1 and not record and par.shape[0] > 1:
+    if threads > 1 and not record and par.shape[0] > 1 and implementation == "compiled":
         import numba
 
         _prefer_fork_safe_threads()
         before = numba.get_num_threads()
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
         try:
-            out = run_variants_threaded(par, veh, drv, cyc, eng, tcv, sch, maps)
+            out = k.run_variants_threaded(par, veh, drv, cyc, eng, tcv, sch, mp, oil)
         finally:
             numba.set_num_threads(before)
-        return out, np.zeros((0, 0)), cyc[1].shape[0]
-    out, rec = run_variants(par, veh, drv, cyc, eng, tcv, sch, maps, record)
-    return out, rec, cyc[1].shape[0]
+        return out, np.zeros((0, 0)), cyc.v_ref_mps.shape[0]
+    out, rec = k.run_variants(par, veh, drv, cyc, eng, tcv, sch, mp, oil, record)
+    return out, rec, cyc.v_ref_mps.shape[0]
+
+
+def warm_up() -> None:
+    """Compile the kernel, or load it from numba's cache (``cache=True``), with a one-step run.
+
+    Call it before forking workers so that they inherit the compiled code.
+    """
+    from benchkit.sim import kernel
+
+    z1 = np.zeros(2)
+    grid = np.ones((2, 2))
+    par = np.array([[1000.0, 4.0, 0.5, 2.5, 0.0, 1.0, 100.0, 0.0, 0.03]])
+    veh = VehicleIn(0.3, 0.1, 4.0, 1.0, 0.2, 0.05, 20.0, 15.0, 1.0, 1e5, 200.0, 0.745, 0.0, 0.0)
+    drv = DriverIn(0.8, 0.08, 3.0, math.inf)
+    ax = np.array([0.0, 6000.0])
+    cyc = CycleIn(0.1, z1, z1, z1, z1, z1 - 2.0, z1 + 2.0)
+    eng = EngineIn(ax, np.array([0.0, 100.0]), np.array([[-10.0, 100.0], [-30.0, 150.0]]), ax, np.array([4.0, 10.0]), ax,
+                   np.array([0.0, 100.0]), grid, 1100.0, 750.0, 6000.0)
+    tc = ConverterIn(np.array([0.0, 1.0]), np.array([1e-4, 0.0]), np.array([2.0, 1.0]))
+    sch = ScheduleIn(np.array([0.0, 100.0]), np.array([0.0, 100.0]), grid * 1500.0, False)
+    mp = MapIn(0, np.array([2000.0]), np.zeros(0), np.array([0.5, 2.5]), np.array([10.0, 100.0]),
+               np.ones((3, 1, 2, 2)), np.zeros((3, 1, 2)), np.full((3, 1, 2), 0.1), 0.0)
+    oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0)
+    kernel.run_variants(par, veh, drv, cyc, eng, tc, sch, mp, oil, True)

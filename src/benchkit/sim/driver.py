@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from benchkit.sim import physics
+
 
 @dataclass(frozen=True)
 class DriverParams:
@@ -50,14 +52,9 @@ class Driver:
               m_eff_kg: float, dt: float) -> float:
         """Demanded wheel force [N] for this step."""
         p = self.params
-        err = v_ref_ahead - v_mps
-        self.integral = max(-p.integral_limit_mps_s, min(p.integral_limit_mps_s, self.integral + (v_ref_now - v_mps) * dt))
-        if v_ref_ahead <= 0.0 and v_mps <= 0.05:
-            self.integral = 0.0  # standing: hold the brake, forget the integral
-        f = ff_force_n + m_eff_kg * (p.kp_per_s * err + p.ki_per_s2 * self.integral)
-        if not self._first and p.force_rate_n_per_s != float("inf"):
-            step = p.force_rate_n_per_s * dt
-            f = max(self.last_force_n - step, min(self.last_force_n + step, f))
+        f, self.integral, self.last_force_n = physics.driver_force_n(
+            p.kp_per_s, p.ki_per_s2, p.integral_limit_mps_s, float(p.force_rate_n_per_s), self.integral,
+            self.last_force_n, self._first, float(v_mps), float(v_ref_now), float(v_ref_ahead), float(ff_force_n),
+            float(m_eff_kg), float(dt))
         self._first = False
-        self.last_force_n = f
-        return f
+        return float(f)

@@ -1,21 +1,20 @@
 """Engine: torque from throttle (Eq. 1-3), accessory loss (Eq. 36), fuel flow (Eq. 5).
 
-Scalar methods are written for the simulator's time loop (plain floats, ``bisect`` on short
-axis lists, no numpy dispatch per call); array versions are not needed there.
+The methods call the simulator's own functions (``benchkit.sim.physics``): the numbers are the
+time loop's.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
-from benchkit.io.errors import InputError
-from benchkit.sim.interp import bilinear, interp1
-
-RPM_TO_RADS = np.pi / 30.0
+from benchkit.io.tables import read_engine_tables
+from benchkit.sim import physics
+from benchkit.sim.physics import RPM_TO_RADS
 #: lower heating value of gasoline [J/g], for the energy audit
 GASOLINE_LHV_J_PER_G = 43_000.0
 
@@ -34,6 +33,9 @@ class Engine:
     accessory : (speed [r/min], torque [N·m]) pairs of T_loss(n_e) (Eq. 36)
     fuel_cutoff_rpm : fuel is cut at closed throttle above this speed [r/min]
     idle_speed_rpm : idle set point [r/min]
+    throttle_map : optional (speeds [r/min], throttles [%], torque [N·m] rows = speeds), the
+        engine's measured T_e(alpha, n) (Eq. 1; vehicle.json ``engine.throttle_map``); None: the
+        contract's default, linear in throttle between motoring (0 %) and full load (100 %)
     """
 
     speeds_rpm: list[float]
@@ -45,39 +47,61 @@ class Engine:
     accessory: list[tuple[float, float]]
     fuel_cutoff_rpm: float = 1100.0
     idle_speed_rpm: float = 750.0
+    throttle_map: tuple | None = None
 
     @property
     def max_speed_rpm(self) -> float:
         return self.speeds_rpm[-1]
 
+    def throttle_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """T_e(alpha, n) as (speeds [r/min], throttles [%], torque [N·m], rows = speeds) (Eq. 1):
+        the engine's throttle map, or the default two columns 0 % = T_M(n), 100 % = T_max(n)."""
+        f = np.ascontiguousarray
+        if self.throttle_map is not None:
+            n, a, z = self.throttle_map
+            return f(n, dtype=float), f(a, dtype=float), f(z, dtype=float)
+        return (f(self.speeds_rpm, dtype=float), np.array([0.0, 100.0]),
+                f(np.column_stack([self.motoring_torque_nm, self.max_torque_nm]), dtype=float))
+
+    @cached_property
+    def _tables(self):
+        a = np.asarray(self.accessory, dtype=float).reshape(-1, 2)
+        f = np.ascontiguousarray
+        return (f(self.speeds_rpm, dtype=float), f(self.max_torque_nm, dtype=float),
+                f(self.motoring_torque_nm, dtype=float), f(a[:, 0]), f(a[:, 1]),
+                f(self.fuel_speeds_rpm, dtype=float), f(self.fuel_torques_nm, dtype=float),
+                f(self.fuel_g_per_s, dtype=float), self.throttle_table())
+
     def max_torque(self, n_rpm: float) -> float:
-        return interp1(self.speeds_rpm, self.max_torque_nm, n_rpm)
+        """T_max(n) [N·m]."""
+        n, tmax = self._tables[:2]
+        return float(physics.interp1(n, tmax, float(n_rpm)))
 
     def motoring_torque(self, n_rpm: float) -> float:
-        return interp1(self.speeds_rpm, self.motoring_torque_nm, n_rpm)
+        """T_M(n) [N·m] (Eq. 3)."""
+        n, tmot = self._tables[0], self._tables[2]
+        return float(physics.interp1(n, tmot, float(n_rpm)))
 
     def torque(self, throttle_pct: float, n_rpm: float) -> float:
-        """T_e(alpha, n_e) [N·m]: linear between motoring and full load (Eq. 1, 3)."""
-        tm = self.motoring_torque(n_rpm)
-        return tm + throttle_pct / 100.0 * (self.max_torque(n_rpm) - tm)
+        """T_e(alpha, n_e) [N·m] from the throttle map (Eq. 1; default linear between motoring and full load)."""
+        n, a, z = self._tables[8]
+        return float(physics.engine_torque_nm(n, a, z, float(throttle_pct), float(n_rpm)))
 
     def throttle_for(self, torque_nm: float, n_rpm: float) -> float:
-        """Throttle [%] that gives ``torque_nm`` at ``n_rpm``, clipped to 0..100 (inverse of Eq. 1)."""
-        tm = self.motoring_torque(n_rpm)
-        span = self.max_torque(n_rpm) - tm
-        return min(100.0, max(0.0, 100.0 * (torque_nm - tm) / span))
+        """Throttle [%] that gives ``torque_nm`` at ``n_rpm``, held at 0..100 (inverse of Eq. 1)."""
+        n, a, z = self._tables[8]
+        return float(physics.throttle_for_torque(n, a, z, float(torque_nm), float(n_rpm)))
 
     def accessory_torque(self, n_rpm: float) -> float:
         """T_loss(n_e) [N·m] (Eq. 36)."""
-        xs = [a for a, _ in self.accessory]
-        ys = [b for _, b in self.accessory]
-        return interp1(xs, ys, n_rpm)
+        _, _, _, a_n, a_t = self._tables[:5]
+        return float(physics.interp1(a_n, a_t, float(n_rpm)))
 
     def fuel_rate(self, n_rpm: float, torque_nm: float, throttle_pct: float) -> float:
         """Fuel flow [g/s] (Eq. 5), bilinear in the map, clamped at its edges; 0 on overrun cut-off."""
-        if throttle_pct <= 0.0 and n_rpm > self.fuel_cutoff_rpm:
-            return 0.0
-        return bilinear(self.fuel_speeds_rpm, self.fuel_torques_nm, self.fuel_g_per_s, n_rpm, torque_nm)
+        fs, ft, fz = self._tables[5:8]
+        return float(physics.fuel_rate_gps(fs, ft, fz, float(self.fuel_cutoff_rpm), float(n_rpm), float(torque_nm),
+                                           float(throttle_pct)))
 
 
 def scale_engine(engine: Engine, scale: float) -> Engine:
@@ -99,20 +123,6 @@ def scale_engine(engine: Engine, scale: float) -> Engine:
                    fuel_g_per_s=[[scale * z for z in row] for row in engine.fuel_g_per_s])
 
 
-def _read_csv(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
-    try:
-        df = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"unreadable CSV: {exc}") from None
-    missing = [c for c in columns if c not in df.columns]
-    if missing:
-        raise InputError(path, f"columns {missing} are missing; found {list(df.columns)}", channel=missing[0])
-    bad = df[list(columns)].apply(pd.to_numeric, errors="coerce").isna().any(axis=1)
-    if bad.any():
-        raise InputError(path, "a value is empty or not a number", row=int(np.flatnonzero(bad)[0]) + 1)
-    return df
-
-
 def engine_from_files(fuel_map: Path, full_load: Path, accessory: list, fuel_cutoff_rpm: float,
                       idle_speed_rpm: float) -> Engine:
     """Build an :class:`Engine` from the contract's CSVs (vehicle.json ``engine``).
@@ -120,16 +130,8 @@ def engine_from_files(fuel_map: Path, full_load: Path, accessory: list, fuel_cut
     The fuel map must be a full grid (every speed with every torque). The full-load file needs
     ``speed_rpm, max_torque_nm, motoring_torque_nm`` (motoring negative).
     """
-    fl = _read_csv(full_load, ("speed_rpm", "max_torque_nm", "motoring_torque_nm")).sort_values("speed_rpm")
-    if (fl["motoring_torque_nm"] > 0).any():
-        raise InputError(full_load, "motoring_torque_nm must be zero or negative", channel="motoring_torque_nm")
-    fm = _read_csv(fuel_map, ("speed_rpm", "torque_nm", "fuel_g_per_s"))
-    grid = fm.pivot_table(index="speed_rpm", columns="torque_nm", values="fuel_g_per_s", aggfunc="mean")
-    if grid.isna().any().any():
-        raise InputError(fuel_map, "the fuel map is not a full grid: some speed x torque cells are missing")
-    return Engine(
-        speeds_rpm=fl["speed_rpm"].astype(float).tolist(), max_torque_nm=fl["max_torque_nm"].astype(float).tolist(),
-        motoring_torque_nm=fl["motoring_torque_nm"].astype(float).tolist(),
-        fuel_speeds_rpm=grid.index.astype(float).tolist(), fuel_torques_nm=grid.columns.astype(float).tolist(),
-        fuel_g_per_s=grid.to_numpy(float).tolist(), accessory=[(float(a), float(b)) for a, b in accessory],
-        fuel_cutoff_rpm=fuel_cutoff_rpm, idle_speed_rpm=idle_speed_rpm)
+    t = read_engine_tables(fuel_map, full_load)
+    return Engine(speeds_rpm=t.speeds_rpm, max_torque_nm=t.max_torque_nm, motoring_torque_nm=t.motoring_torque_nm,
+                  fuel_speeds_rpm=t.fuel_speeds_rpm, fuel_torques_nm=t.fuel_torques_nm, fuel_g_per_s=t.fuel_g_per_s,
+                  accessory=[(float(a), float(b)) for a, b in accessory], fuel_cutoff_rpm=fuel_cutoff_rpm,
+                  idle_speed_rpm=idle_speed_rpm)

@@ -1,21 +1,9 @@
-"""The forward time loop: driver -> throttle -> ratio schedule -> TC -> CVT -> vehicle.
+"""Forecast runs: the time loop (``benchkit.sim.kernel``) on one driveline and cycle, and its
+result type with the energy audit and the trace deviation.
 
-Forward (driver in the loop): the car accelerates from the torque its engine makes through the
-torque converter and the CVT, not from the trace. Each step of ``dt_s``:
-
-1. the driver turns the speed error into a demanded wheel force (``benchkit.sim.driver``);
-2. the pedal (demanded force over the force available at full load) and the vehicle speed give
-   the target CVT input speed (Eq. 46), hence the target ratio (Eq. 4, 16), approached at the
-   ratio-rate limit;
-3. the throttle controller inverts the driveline for the demanded force (Eq. 1, 35, map loss)
-   and clips the throttle to 0..100 %; closed throttle above the cut-off speed cuts fuel;
-   the brake takes what the closed throttle cannot;
-4. locked TCC (Eq. 13-14, 35): engine and CVT input turn together; unlocked (Eq. 8-12): the
-   engine speed is a state, integrated semi-implicitly against the pump torque;
-5. the vehicle (Eq. 23-24, 35) integrates; fuel (Eq. 5-7) integrates.
-
-Power terms of the energy audit use the mid-step speeds, so that the work of the forces equals
-the change of kinetic energy of the discrete update.
+The model itself (driver, throttle, ratio schedule by throttle opening (Eq. 46), converter,
+CVT loss map, vehicle, fuel) is described in ``benchkit.sim.kernel``; it exists once, compiled
+by numba or run as plain Python (``implementation="python"``, the same source).
 """
 
 from __future__ import annotations
@@ -27,14 +15,13 @@ import numpy as np
 import pandas as pd
 
 from benchkit.sim.cycles import Cycle
-from benchkit.sim.driver import Driver, get_driver
-from benchkit.sim.engine import GASOLINE_LHV_J_PER_G, RPM_TO_RADS
+from benchkit.sim.engine import GASOLINE_LHV_J_PER_G
+from benchkit.sim.kernel_inputs import OUT, SERIES
 from benchkit.sim.model import Driveline
-from benchkit.sim.schedule import ratio_for_speed
 
-SERIES = ("time_s", "target_speed_kmh", "vehicle_speed_kmh", "pedal_pct", "throttle_pct", "ratio", "tcc_locked",
-          "engine_speed_rpm", "engine_torque_nm", "cvt_input_speed_rpm", "cvt_input_torque_nm", "cvt_loss_nm",
-          "cvt_efficiency", "brake_force_n", "fuel_rate_lph", "fuel_cumulative_l", "oil_temp_c")
+__all__ = ["AUDIT", "IMPLEMENTATIONS", "MAX_DT_S", "SERIES", "SimResult", "audit_from_kernel", "audit_residual",
+           "reference_arrays", "simulate", "tolerance_band", "trace_deviation", "trace_from_kernel"]
+
 #: largest stable time step [s] (at 1 s the idle controller overshoots; seen on UDDS at 518 s)
 MAX_DT_S = 0.1
 AUDIT = ("fuel_energy_j", "engine_work_j", "accessory_loss_j", "tc_loss_j", "cvt_loss_j", "brake_energy_j",
@@ -102,19 +89,24 @@ def trace_deviation(t: np.ndarray, v: np.ndarray, v_ref: np.ndarray, tol_kmh: fl
             "seconds_outside_tolerance": float(outside.sum() * dt), "within_tolerance": bool(not outside.any())}
 
 
-#: how :func:`simulate` may run: the compiled kernel where it applies (``auto``), or always Python
-IMPLEMENTATIONS = ("auto", "python")
+#: how :func:`simulate` runs the kernel: compiled by numba, or the same source as plain Python
+IMPLEMENTATIONS = ("compiled", "python")
 
 
 def simulate(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float = 0.1, *,
-             implementation: str = "auto") -> SimResult:
-    """Run ``cycle`` with ``model``; see the module docstring for the model.
+             implementation: str = "compiled") -> SimResult:
+    """Run ``cycle`` with ``model`` (see ``benchkit.sim.kernel`` for the model).
 
-    ``dt_s`` must not exceed :data:`MAX_DT_S`: the idle-speed controller (0.3 s) and the
-    converter's engine-speed dynamics are integrated per step and go unstable at coarser steps.
-    With ``implementation="auto"`` the compiled kernel (``benchkit.sim.kernel``, the same
-    equations, tested to agree to 1e-9) runs wherever it applies (``compiled.can_compile``),
-    else :func:`simulate_python`; ``"python"`` always runs the Python loop.
+    Parameters
+    ----------
+    model : the driveline; its CVT loss must be a map lookup (``benchkit.maps.MapLookup``) or
+        wrapped with ``benchkit.sim.compiled.tabulate_loss``
+    cycle : the drive cycle (``benchkit.sim.cycles.get_cycle``)
+    mode : driver mode, ``driver`` or ``cruise`` (``benchkit.sim.driver``)
+    dt_s : time step [s], 0 < dt_s <= :data:`MAX_DT_S`: the idle-speed controller (0.3 s) and
+        the converter's engine-speed dynamics are integrated per step and go unstable at coarser steps
+    implementation : ``compiled`` (numba) or ``python`` (the same kernel source as plain Python,
+        which a debugger can step through)
     """
     if implementation not in IMPLEMENTATIONS:
         raise ValueError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}")
@@ -122,18 +114,13 @@ def simulate(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float =
         raise ValueError(f"time step dt_s = {dt_s:g} s: benchkit's forward model needs 0 < dt_s <= {MAX_DT_S:g} s")
     from benchkit.sim import compiled
 
-    if implementation == "auto" and compiled.can_compile(model):
-        out, rec, _ = compiled.run_compiled(model, cycle, mode, dt_s, compiled.base_parameters(model),
-                                            compiled.stacked_tables(model.cvt_loss), record=True)
-        series = pd.DataFrame(rec, columns=list(SERIES))
-        return _result(model, cycle, mode, series, audit_from_kernel(out[0]), trace_from_kernel(out[0], dt_s, len(rec)))
-    return simulate_python(model, cycle, mode, dt_s)
+    out, rec, n_steps = compiled.run_compiled(model, cycle, mode, dt_s, record=True, implementation=implementation)
+    series = pd.DataFrame(rec, columns=list(SERIES))
+    return _result(model, cycle, mode, series, audit_from_kernel(out[0]), trace_from_kernel(out[0], dt_s, n_steps))
 
 
 def audit_from_kernel(o: np.ndarray) -> dict:
     """The energy audit [J] from one row of the kernel's output."""
-    from benchkit.sim.kernel import OUT
-
     a = dict(zip(OUT, (float(x) for x in o)))
     audit = {"fuel_energy_j": a["fuel_g"] * GASOLINE_LHV_J_PER_G}
     audit.update({k: a[k] for k in AUDIT[1:]})
@@ -143,8 +130,6 @@ def audit_from_kernel(o: np.ndarray) -> dict:
 
 def trace_from_kernel(o: np.ndarray, dt_s: float, n_steps: int) -> dict:
     """The trace deviation (as :func:`trace_deviation`) from one row of the kernel's output."""
-    from benchkit.sim.kernel import OUT
-
     a = dict(zip(OUT, (float(x) for x in o)))
     return {"max_abs_deviation_kmh": a["max_abs_deviation_kmh"],
             "rms_deviation_kmh": math.sqrt(a["sum_sq_deviation_kmh2"] / n_steps),
@@ -171,161 +156,3 @@ def _result(m: Driveline, cycle: Cycle, mode: str, series: pd.DataFrame, audit: 
     return SimResult(condition=cycle.name, mode=mode, fuel_l=fuel_l, distance_km=dist_km,
                      l_per_100km=100.0 * fuel_l / dist_km if dist_km > 0 else math.nan, phases=phases,
                      trace=trace, audit=audit, series=series)
-
-
-def simulate_python(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float = 0.1) -> SimResult:
-    """The forward loop in plain Python: the reference implementation, and the one that runs any
-    loss function and the oil-temperature model (see :func:`simulate`)."""
-    if not 0.0 < dt_s <= MAX_DT_S:
-        raise ValueError(f"time step dt_s = {dt_s:g} s: benchkit's forward model needs 0 < dt_s <= {MAX_DT_S:g} s")
-    m = model
-    if m.cvt_loss_oil is not None and m.oil is None:
-        raise ValueError("cvt_loss_oil needs an oil-temperature model (Driveline.oil)")
-    eng, tc = m.engine, m.torque_converter
-    oil_c = m.oil.initial_c if m.oil is not None else math.nan
-    drv = Driver(get_driver(mode))
-    t_axis, v_ref_all, v_ahead_all, a_ref_all, grade_all = reference_arrays(cycle, drv.params.look_ahead_s, dt_s)
-    n = len(t_axis)
-    r, i0, mass = m.wheel_radius_m, m.final_drive_ratio, m.mass_kg
-    m_out = m.mass_kg + m.m_rot_out_kg
-    jb, jp = m.j_engine_kgm2, m.j_cvt_input_kgm2
-    idle_w = eng.idle_speed_rpm * RPM_TO_RADS
-    rec = {k: np.zeros(n) for k in SERIES}
-    acc = dict.fromkeys(AUDIT, 0.0)
-    acc["engine_work_positive_j"] = 0.0
-    fuel_g = 0.0
-
-    v = float(v_ref_all[0])
-    ratio = ratio_for_speed(m.schedule.target_input_speed(v * 3.6, 0.0), v * 3.6, r, i0, m.ratio_min, m.ratio_max)
-    locked = v * 3.6 >= m.tcc_lock_kmh
-    w_e = max(v * ratio * i0 / r, idle_w) if locked else idle_w
-
-    def kinetic(v_, w_e_, w_p_):
-        return 0.5 * m_out * v_ * v_ + 0.5 * jb * w_e_ * w_e_ + 0.5 * jp * w_p_ * w_p_
-
-    ke0 = kinetic(v, w_e, v * ratio * i0 / r)
-    for k in range(n):
-        v_kmh = v * 3.6
-        grade = grade_all[k]
-        if m.cvt_loss_oil is not None:
-            def cvt_loss(ratio_, n_, t_, _oil=oil_c):
-                return m.cvt_loss_oil(ratio_, n_, t_, _oil)
-        else:
-            cvt_loss = m.cvt_loss
-        # --- TCC lock / unlock (Eq. 13-14; locked at 20, unlocked at 15 km/h)
-        if locked and v_kmh < m.tcc_unlock_kmh:
-            locked = False
-        elif not locked and v_kmh >= m.tcc_lock_kmh:
-            w_p = v * ratio * i0 / r
-            acc["tc_loss_j"] += 0.5 * jb * (w_e * w_e - w_p * w_p)  # clutch slip energy of the lock-up
-            w_e, locked = w_p, True
-        j_side = (jb + jp) if locked else jp
-        m_eff = m_out + j_side * (ratio * i0 / r) ** 2
-        # --- driver (feed-forward + PI), pedal
-        f_road_ref = m.road.force(v_ref_all[k], grade, mass)
-        f_dem = drv.force(v, v_ref_all[k], v_ahead_all[k], a_ref_all[k], m_eff * a_ref_all[k] + f_road_ref, m_eff, dt_s)
-        f_avail = m.force_available_n(v)
-        pedal = min(100.0, max(0.0, 100.0 * f_dem / f_avail))
-        # --- ratio schedule (Eq. 46, 4, 16) with rate limit
-        target = ratio_for_speed(m.schedule.target_input_speed(v_kmh, pedal), v_kmh, r, i0, m.ratio_min, m.ratio_max)
-        step = m.ratio_rate_per_s * dt_s
-        new_ratio = ratio + max(-step, min(step, target - ratio))
-        didt = (new_ratio - ratio) / dt_s
-        ratio = new_ratio
-        m_eff = m_out + j_side * (ratio * i0 / r) ** 2
-        f_road = m.road.force(v, grade, mass)
-        a_want = (f_dem - f_road) / m_eff
-        f_ratio = j_side * ratio * i0 * i0 * v * didt / (r * r)  # Eq. 35, di/dt term
-        gear = ratio * i0 / r  # wheel force per N·m at the CVT input
-        if locked:
-            w_p = v * ratio * i0 / r
-            n_e = w_p / RPM_TO_RADS
-            w_dot = (a_want * ratio + v * didt) * i0 / r
-            t_shaft = (f_dem + f_ratio) / gear  # torque the CVT output must see, referred to its input
-            # the throttle request takes the loss at the torque the output needs; the small error
-            # (the loss of the loss) is left to the driver's PI
-            loss = cvt_loss(ratio, n_e, t_shaft)
-            t_acc = eng.accessory_torque(n_e)
-            throttle = eng.throttle_for(t_shaft + loss + t_acc, n_e) if n_e <= eng.max_speed_rpm else 0.0
-            t_e = eng.torque(throttle, n_e)
-            t_cvt_in = t_e - t_acc - (jb + jp) * w_dot
-            loss = cvt_loss(ratio, n_e, t_cvt_in)
-            f_drive = (t_e - t_acc - loss) * gear - f_ratio
-            t_pump = t_turb = 0.0
-        else:
-            w_p = v * ratio * i0 / r
-            n_e, n_t = w_e / RPM_TO_RADS, w_p / RPM_TO_RADS
-            t_pump, t_turb, dtb = tc.torques(n_e, n_t)
-            t_acc = eng.accessory_torque(n_e)
-            t_turb_req = (f_dem + f_ratio) / gear
-            loss = cvt_loss(ratio, n_t, t_turb_req)
-            t_turb_req += loss
-            tr = t_turb / t_pump if t_pump > 1e-9 else 2.0
-            t_e_req = max(t_turb_req / tr, 0.0) + t_acc
-            t_idle = t_pump + t_acc + jb * (idle_w - w_e) / 0.3  # idle-speed control
-            throttle = max(eng.throttle_for(t_e_req, n_e) if pedal > 0 else 0.0, eng.throttle_for(t_idle, n_e))
-            t_e = eng.torque(throttle, n_e)
-            loss = cvt_loss(ratio, n_t, t_turb)
-            f_drive = (t_turb - loss) * gear - f_ratio
-            w_dot = 0.0
-        f_net = f_drive - f_road
-        # the driver brakes (foot off the accelerator) when the car would go faster than wanted:
-        # on overrun beyond what the closed throttle gives, or against creep at low speed
-        f_brake = max(0.0, f_net - m_eff * a_want) if pedal <= 0.0 else 0.0
-        a = (f_net - f_brake) / m_eff
-        v_new = v + a * dt_s
-        if v_new < 0.0:  # the brake holds the car; it cannot push it backwards
-            v_new = 0.0
-            a = -v / dt_s
-            f_brake = max(0.0, f_net - m_eff * a)
-        # --- engine speed state
-        w_p_new = v_new * ratio * i0 / r
-        if locked:
-            w_e_new = w_p_new
-        else:
-            k_tb = dtb / RPM_TO_RADS
-            w_e_new = max(0.0, w_e + dt_s * (t_e - t_acc - t_pump) / (jb + dt_s * k_tb))
-        # --- fuel and audit (mid-step speeds)
-        fuel_gps = eng.fuel_rate(n_e, t_e, throttle)
-        fuel_g += fuel_gps * dt_s
-        v_mid, w_e_mid, w_p_mid = 0.5 * (v + v_new), 0.5 * (w_e + w_e_new), 0.5 * (w_p + w_p_new)
-        if locked:
-            w_e_mid = w_p_mid
-        p_eng = t_e * w_e_mid
-        acc["engine_work_j"] += p_eng * dt_s
-        acc["engine_work_positive_j"] += max(p_eng, 0.0) * dt_s
-        acc["accessory_loss_j"] += t_acc * w_e_mid * dt_s
-        if not locked:
-            acc["tc_loss_j"] += (t_pump * w_e_mid - t_turb * w_p_mid) * dt_s
-        acc["cvt_loss_j"] += loss * w_p_mid * dt_s
-        rec["oil_temp_c"][k] = oil_c
-        if m.oil is not None:
-            oil_c = m.oil.step(oil_c, loss * w_p_mid, dt_s)
-        acc["brake_energy_j"] += f_brake * v_mid * dt_s
-        acc["road_load_work_j"] += f_road * v_mid * dt_s
-        acc["fuel_energy_j"] = fuel_g * GASOLINE_LHV_J_PER_G
-        # --- record
-        t_in = t_e - t_acc if locked else t_turb
-        rec["time_s"][k] = t_axis[k]
-        rec["target_speed_kmh"][k] = v_ref_all[k] * 3.6
-        rec["vehicle_speed_kmh"][k] = v_kmh
-        rec["pedal_pct"][k] = pedal
-        rec["throttle_pct"][k] = throttle
-        rec["ratio"][k] = ratio
-        rec["tcc_locked"][k] = float(locked)
-        rec["engine_speed_rpm"][k] = n_e
-        rec["engine_torque_nm"][k] = t_e
-        rec["cvt_input_speed_rpm"][k] = w_p / RPM_TO_RADS
-        rec["cvt_input_torque_nm"][k] = t_in
-        rec["cvt_loss_nm"][k] = loss
-        if w_p < 0.1 or abs(t_in) <= 1e-6:
-            eff = 1.0  # no power through the CVT (standing): 100 %, as the paper plots it (Section 6.2)
-        else:
-            eff = 1.0 - loss / t_in if t_in > 0 else math.nan  # overrun: see cvt_loss_nm
-        rec["cvt_efficiency"][k] = eff
-        rec["brake_force_n"][k] = f_brake
-        rec["fuel_rate_lph"][k] = fuel_gps * 3.6 / m.fuel_density_kg_per_l
-        rec["fuel_cumulative_l"][k] = fuel_g / 1000.0 / m.fuel_density_kg_per_l
-        v, w_e = v_new, w_e_new
-    acc["kinetic_energy_change_j"] = kinetic(v, w_e, v * ratio * i0 / r) - ke0
-    return _result(m, cycle, mode, pd.DataFrame(rec), acc)

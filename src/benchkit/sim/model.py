@@ -13,8 +13,25 @@ from benchkit.sim.torque_converter import TorqueConverter
 
 #: CVT loss at the input side [N·m] as a function of (ratio, input speed [r/min], input torque [N·m])
 CvtLoss = Callable[[float, float, float], float]
-#: ... and of the oil temperature [°C] as a fourth argument
-CvtLossOil = Callable[[float, float, float, float], float]
+
+#: what the TCU does at standstill with the brake held (vehicle.json ``standstill.mode``)
+STANDSTILL_MODES = ("drive", "neutral")
+
+
+@dataclass(frozen=True)
+class Standstill:
+    """Standstill control: ``drive`` (the converter stalls against the held car) or ``neutral``
+    (neutral-idle control: the forward clutch opens and the engine idles against
+    ``drag_torque_nm`` at the converter pump) [N·m]."""
+
+    mode: str = "drive"
+    drag_torque_nm: float = 0.0
+
+    def __post_init__(self):
+        if self.mode not in STANDSTILL_MODES:
+            raise ValueError(f"standstill mode must be one of {', '.join(STANDSTILL_MODES)}, not {self.mode!r}")
+        if not (self.drag_torque_nm >= 0.0 and self.drag_torque_nm < 1e3):
+            raise ValueError(f"standstill drag_torque_nm must be in [0, 1000) N·m, not {self.drag_torque_nm!r}")
 
 
 @dataclass
@@ -23,7 +40,12 @@ class Driveline:
 
     ``cvt_loss`` is the map lookup (``benchkit.maps``), called with the CVT input torque, which
     is negative on overrun; the loss it returns is positive in both directions (VECTO convention).
+    The simulator runs its tables (``benchkit.sim.compiled``), with the loss laws below.
     """
+
+    def __post_init__(self):
+        if self.oil_loss_per_k != 0.0 and self.oil is None:
+            raise ValueError("oil_loss_per_k needs an oil-temperature model (Driveline.oil)")
 
     name: str
     engine: Engine
@@ -46,7 +68,12 @@ class Driveline:
     ratio_rate_per_s: float = 1.0  # largest |di/dt| of the ratio controller [1/s]
     fuel_density_kg_per_l: float = 0.745
     oil: ThermalOil | None = None  # oil-temperature model; None: not tracked (recorded as NaN)
-    cvt_loss_oil: CvtLossOil | None = None  # used instead of cvt_loss when set (needs ``oil``)
+    #: the loss's oil law: loss x max(0, 1 + k (oil - ref)) [1/K], [°C]; needs ``oil``
+    oil_loss_per_k: float = 0.0
+    oil_loss_ref_c: float = 80.0
+    #: share of the way from the map's speed rule to the interpolated one [-] (diagnosis extension)
+    loss_interp_weight: float = 0.0
+    standstill: Standstill = field(default_factory=Standstill)
     notes: dict = field(default_factory=dict)
 
     @property

@@ -2,7 +2,7 @@
 
 The paper's bench map was measured at 80 ± 2 °C while the car's oil ran 69..109 °C; with an
 oil model a forecast can carry the temperature and a temperature-dependent loss
-(``Driveline.cvt_loss_oil``). One lumped mass of oil and steel:
+(``Driveline.oil_loss_per_k``). One lumped mass of oil and steel:
 
     C dθ/dt = P_cvt_loss + G_w (θ_coolant - θ) - G_a(θ) (θ - θ_ambient)
 
@@ -13,6 +13,8 @@ temperature, and the cooler to ambient (its conductance rising above the thermos
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from benchkit.sim import physics
 
 
 @dataclass(frozen=True)
@@ -30,6 +32,6 @@ class ThermalOil:
 
     def step(self, oil_c: float, cvt_loss_w: float, dt_s: float) -> float:
         """Oil temperature [°C] after ``dt_s`` with ``cvt_loss_w`` [W] of CVT loss heat (explicit)."""
-        g_a = self.cooler_open_w_per_k if oil_c > self.thermostat_c else self.cooler_w_per_k
-        q = max(cvt_loss_w, 0.0) + self.warmer_w_per_k * (self.coolant_c - oil_c) - g_a * (oil_c - self.ambient_c)
-        return oil_c + dt_s * q / self.heat_capacity_j_per_k
+        return float(physics.oil_step_c(float(oil_c), float(cvt_loss_w), float(dt_s), self.heat_capacity_j_per_k,
+                                        self.warmer_w_per_k, self.coolant_c, self.cooler_w_per_k,
+                                        self.cooler_open_w_per_k, self.thermostat_c, self.ambient_c))

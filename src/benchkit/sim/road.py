@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-G = 9.8  # gravity [m/s²], as the paper uses
+from benchkit.sim import physics
+from benchkit.sim.physics import G_MPS2 as G  # gravity [m/s²], as the paper uses
 
 
 @dataclass(frozen=True)
@@ -17,11 +18,8 @@ class RoadLoad:
 
     def force(self, speed_mps: float, grade: float = 0.0, mass_kg: float = 0.0) -> float:
         """Road-load force [N] at ``speed_mps``; ``grade`` (rise/run) adds G m i_R (Eq. 30)."""
-        u = speed_mps * 3.6
-        f = self.f0_n + self.f1_n_per_kmh * u + self.f2_n_per_kmh2 * u * u
-        if speed_mps <= 0.0:
-            f = 0.0  # no rolling resistance at standstill (the brake or creep holds the car)
-        return f + G * mass_kg * grade
+        return float(physics.road_force_n(self.f0_n, self.f1_n_per_kmh, self.f2_n_per_kmh2, float(speed_mps),
+                                          float(grade), float(mass_kg)))
 
     @classmethod
     def from_paper_coefficients(cls, mass_kg: float, cd_a_m2: float) -> "RoadLoad":

@@ -13,8 +13,11 @@ together. The clutch locks at ``tcc_lock_kmh`` and opens below ``tcc_unlock_kmh`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
-from benchkit.sim.interp import interp1
+import numpy as np
+
+from benchkit.sim import physics
 
 #: benchkit's default characteristic (no TC data in the paper): a typical passenger-car
 #: converter, stall torque ratio 2.0, coupling point SR 0.85, stall capacity 125 r/min/sqrt(N·m)
@@ -39,19 +42,12 @@ class TorqueConverter:
         coeff[-1] = 0.0 if speed_ratio[-1] == 1.0 else coeff[-1]
         return cls(list(map(float, speed_ratio)), list(map(float, torque_ratio)), coeff)
 
-    def _at(self, ys: list[float], sr: float) -> float:
-        return interp1(self.speed_ratio, ys, sr)
+    @cached_property
+    def _arrays(self):
+        return tuple(np.asarray(a, dtype=float) for a in (self.speed_ratio, self.pump_coeff, self.torque_ratio))
 
     def torques(self, pump_rpm: float, turbine_rpm: float) -> tuple[float, float, float]:
-        """(pump torque, turbine torque [N·m], d pump torque / d pump speed [N·m per r/min])."""
-        if pump_rpm <= 1e-6:
-            return 0.0, 0.0, 0.0
-        sr = turbine_rpm / pump_rpm
-        if sr <= 1.0:
-            c = self._at(self.pump_coeff, sr)
-            tb = c * pump_rpm * pump_rpm
-            return tb, self._at(self.torque_ratio, sr) * tb, 2.0 * c * pump_rpm
-        # overrun: the turbine drives the pump; mirror the coefficient at 1/SR, torque ratio 1
-        c = self._at(self.pump_coeff, 1.0 / sr)
-        tb = -c * turbine_rpm * turbine_rpm
-        return tb, tb, 0.0
+        """(pump torque, turbine torque [N·m], d pump torque / d pump speed [N·m per r/min]) (Eq. 8-12)."""
+        sr, c, tr = self._arrays
+        tb, tt, d = physics.converter_torques(sr, c, tr, float(pump_rpm), float(turbine_rpm))
+        return float(tb), float(tt), float(d)

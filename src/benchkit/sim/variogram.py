@@ -1,12 +1,12 @@
-"""benchkit's optimal economic variogram: the ratio that minimises fuel, per speed and pedal.
+"""benchkit's optimal economic variogram: target CVT input speed over vehicle speed and throttle
+opening alpha (Eq. 46, i = i(u_a, alpha)), the table a TCU would hold.
 
-What the paper used AVL Cruise's GSP module for (Section 4.2, Eq. 46). For each vehicle speed
-u and pedal alpha (the share of the wheel force available at full load, the same definition
-the driver model uses), the demanded wheel power is P = alpha/100 F_avail(u) u. Every ratio of
-a fine grid inside the range (Eq. 16) is tried: engine speed from Eq. 4; CVT input torque from
-the wheel power plus the map's loss (fixed point); engine torque adds the accessory loss
-(Eq. 36); fuel from the fuel map (Eq. 5). The cheapest ratio that meets the drivability limits
-wins:
+What the paper used AVL Cruise's GSP module for (Section 4.2). First, per vehicle speed u and
+demanded wheel power P (a fine grid of shares of the power available at full load), every
+ratio of a fine grid inside the range (Eq. 16) is tried: engine speed from Eq. 4; CVT input
+torque from the wheel power plus the map's loss (fixed point); engine torque adds the accessory
+loss (Eq. 36); fuel from the fuel map (Eq. 5). The cheapest ratio that meets the drivability
+limits wins:
 
 * engine speed at least ``min_engine_speed_rpm`` (no lugging) and at most the full-load curve's
   top speed;
@@ -14,9 +14,16 @@ wins:
   linearly from ``reserve_pct`` at zero pedal to 0 at full pedal;
 * where no ratio meets them, the ratio with the most power.
 
-At zero pedal (overrun) the target is ``coast_speed_rpm``: above the fuel cut-off speed, so the
-overrun runs with fuel cut. The result is a :class:`SpeedSchedule` (target input speed), so a
-user-supplied schedule CSV replaces it one for one.
+Each optimum (n*, T_e*) has a throttle opening, alpha* = Eq. 1 inverted at (n*, T_e*). The table
+is then re-indexed from power to throttle: at speed u and throttle alpha the target is the n*
+of the optimum whose alpha* is alpha (linear between optima, alpha* made non-decreasing in P).
+In steady driving the loop closes on the optimum: the throttle that holds the speed is alpha*,
+at which the table asks for n*. At high load the optimum sits on the torque reserve, where one
+throttle serves a range of powers at rising speed: there the table keeps the first such optimum
+and rises linearly in throttle to the speed of the next, up to full-load power at 100 %. At closed throttle (overrun) the target is ``coast_speed_rpm``:
+above the fuel cut-off speed, so the overrun runs with fuel cut. The result is a
+:class:`SpeedSchedule` over throttle, so a TCU table from a user (``cvt_schedule`` CSV,
+``throttle_pct``) replaces it one for one.
 """
 
 from __future__ import annotations
@@ -28,7 +35,11 @@ from benchkit.sim.interp import bilinear_array
 from benchkit.sim.schedule import SpeedSchedule
 
 SPEEDS_KMH = tuple(float(v) for v in range(0, 205, 5))
-PEDALS_PCT = tuple(float(p) for p in range(0, 101, 10))
+#: the table's throttle axis [%]
+THROTTLES_PCT = tuple(float(p) for p in range(0, 101, 5))
+#: shares of the full-load wheel power [%] at which the optimum is found (finer at low power)
+POWER_SHARES_PCT = (0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.5, 8.0, 10.0, 12.5, 15.0, 20.0, 25.0, 30.0, 40.0,
+                    50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
 
 
 def _engine_arrays(eng: Engine):
@@ -64,40 +75,49 @@ def evaluate_ratios(ratios, v_kmh: float, wheel_power_w: float, *, engine: Engin
 
 def generate_variogram(engine: Engine, cvt_loss, *, wheel_radius_m: float, final_drive_ratio: float,
                        ratio_min: float, ratio_max: float, force_available, speeds_kmh=SPEEDS_KMH,
-                       pedals_pct=PEDALS_PCT, n_ratios: int = 120, min_engine_speed_rpm: float = 1200.0,
-                       reserve_pct: float = 10.0, coast_speed_rpm: float = 1300.0) -> SpeedSchedule:
-    """The optimal economic variogram as a target-input-speed table (see module docstring).
+                       throttles_pct=THROTTLES_PCT, power_shares_pct=POWER_SHARES_PCT, n_ratios: int = 120,
+                       min_engine_speed_rpm: float = 1200.0, reserve_pct: float = 10.0,
+                       coast_speed_rpm: float = 1300.0) -> SpeedSchedule:
+    """The optimal economic variogram over vehicle speed x throttle (see module docstring).
 
-    ``force_available(v_mps)`` is the wheel force at full pedal [N] (the driver's pedal scale).
+    ``force_available(v_mps)`` is the wheel force at full load [N] (the driver's pedal scale).
     """
     _, t_max, _ = _engine_arrays(engine)
     ratios = np.linspace(ratio_min, ratio_max, n_ratios)
+    alphas = np.asarray(throttles_pct, dtype=float)
     table = []
     for v in speeds_kmh:
-        row = []
-        for pedal in pedals_pct:
-            row.append(_best_speed(v, pedal, ratios, engine, cvt_loss, wheel_radius_m, final_drive_ratio, t_max,
-                                   force_available, min_engine_speed_rpm, reserve_pct, coast_speed_rpm))
-        table.append(row)
-    return SpeedSchedule(list(map(float, speeds_kmh)), list(map(float, pedals_pct)), table, source="variogram")
+        if v <= 0.0:
+            table.append([float(engine.idle_speed_rpm)] * len(alphas))
+            continue
+        best = [_best_speed(v, share, ratios, engine, cvt_loss, wheel_radius_m, final_drive_ratio, t_max,
+                            force_available, min_engine_speed_rpm, reserve_pct, coast_speed_rpm)
+                for share in power_shares_pct]
+        n_opt = np.array([b[0] for b in best])
+        a_opt = np.maximum.accumulate(np.array([engine.throttle_for(t, n) for n, t in best]))  # Eq. 1 inverted
+        keep = np.concatenate([[True], np.diff(a_opt) > 1e-9])  # strictly increasing for the interpolation
+        row = np.interp(alphas, a_opt[keep], n_opt[keep])
+        row[alphas <= 0.0] = coast_speed_rpm
+        table.append([float(x) for x in row])
+    return SpeedSchedule(list(map(float, speeds_kmh)), [float(a) for a in alphas], table, source="variogram",
+                         axis="throttle_pct")
 
 
-def _best_speed(v, pedal, ratios, engine, cvt_loss, r, i0, t_max, force_available, n_min, reserve_pct, n_coast) -> float:
-    if v <= 0.0:
-        return engine.idle_speed_rpm
-    if pedal <= 0.0:
-        return n_coast
-    power = pedal / 100.0 * force_available(v / 3.6) * v / 3.6
+def _best_speed(v, share, ratios, engine, cvt_loss, r, i0, t_max, force_available, n_min, reserve_pct,
+                n_coast) -> tuple[float, float]:
+    """(engine speed [r/min], engine torque [N·m]) of the cheapest ratio for ``share`` % of the
+    full-load wheel power at ``v`` km/h."""
+    power = share / 100.0 * force_available(v / 3.6) * v / 3.6
     # the optimum often sits on the lugging limit: try the ratio that gives exactly n_min too
     i_at_min = n_min * RPM_TO_RADS * r / (v / 3.6 * i0)
     ratios = np.union1d(ratios, np.clip([i_at_min], ratios[0], ratios[-1]))
     n, t_e, fuel = evaluate_ratios(ratios, v, power, engine=engine, cvt_loss=cvt_loss, wheel_radius_m=r,
                                    final_drive_ratio=i0)
-    reserve = reserve_pct / 100.0 * (1.0 - pedal / 100.0)
+    reserve = reserve_pct / 100.0 * (1.0 - share / 100.0)
     ok = (n >= n_min) & (n <= engine.max_speed_rpm) & (t_e <= (1.0 - reserve) * t_max(n))
     if ok.any():
         k = int(np.argmin(np.where(ok, fuel, np.inf)))
     else:  # nothing meets the limits: the most power the engine can give within its speed range
         inside = n <= engine.max_speed_rpm
         k = int(np.argmax(np.where(inside, t_max(n) * n, -np.inf)))
-    return float(n[k])
+    return float(n[k]), float(t_e[k])

@@ -135,7 +135,7 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
     todo = plan_df[~bad & ~plan_df["variant_key"].isin(list(results))].drop_duplicates("variant_key")
     tasks = make_tasks(spec, base, todo, backend.workers)
     if tasks:
-        from benchkit.sim.kernel import warm_up
+        from benchkit.sim.compiled import warm_up
 
         warm_up()  # compile (or load) the kernel here, before workers fork from this process
     rows_per_key = plan_df["variant_key"].value_counts()  # a design may repeat a variant

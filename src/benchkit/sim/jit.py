@@ -1,0 +1,112 @@
+"""One source for the simulator's physics, run compiled by numba or as plain Python.
+
+The component functions (``benchkit.sim.physics``) and the time loop (``benchkit.sim.kernel``)
+are written once, as numba ``njit`` functions. :func:`plain` loads a second copy of those modules
+with every decorator a no-op, so the very same source runs as plain Python: in the debugger, in
+coverage, and in the tests that run every simulator check both ways (as pvlib runs ``spa.py``).
+Setting the environment variable ``NUMBA_DISABLE_JIT=1`` makes numba itself run everything as
+Python; :func:`plain` does the same for one call without touching the process' settings.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import threading
+from types import ModuleType
+
+import numba
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+#: the modules that form the kernel, in import order (each may import the ones before it)
+KERNEL_MODULES = ("benchkit.sim.physics", "benchkit.sim.kernel")
+
+_state = threading.local()
+
+
+def _plain_now() -> bool:
+    return getattr(_state, "plain", False) or bool(numba.config.DISABLE_JIT)
+
+
+def jit(fn=None, *, parallel: bool = False):
+    """``numba.njit(cache=True, error_model="numpy")``, or the function itself while a plain copy
+    is being loaded (:func:`plain`) or numba's JIT is disabled."""
+
+    def deco(f):
+        if _plain_now():
+            return f
+        return numba.njit(cache=True, error_model="numpy", parallel=parallel)(f)
+
+    return deco(fn) if fn is not None else deco
+
+
+@intrinsic
+def _borrowed_intrinsic(typingctx, arr):
+    """A view of ``arr`` that numba does not reference-count (no memory-info pointer).
+
+    Every array handed to a compiled helper is counted up on the way in and down on the way
+    out, with atomic instructions; the time loop hands over some forty arrays a step, and that
+    counting took half of its time (perf). The tables live in the caller's arguments for the
+    whole call, so views of them need no counting. Only for arrays that outlive every use of
+    the view: never returned, stored in a container that leaves the call, or made of an array
+    allocated in the same function.
+    """
+    if not isinstance(arr, types.Array):
+        raise TypeError(f"borrowed takes an array, not {arr}")
+
+    def codegen(context, builder, sig, args):
+        src = context.make_array(sig.args[0])(context, builder, value=args[0])
+        dst = context.make_array(sig.return_type)(context, builder)
+        for name in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(dst, name, getattr(src, name))
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = cgutils.get_null_value(dst.parent.type)
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
+
+def _identity(arr):
+    """The plain-Python stand-in of the uncounted view: the array itself."""
+    return arr
+
+
+def borrowed():
+    """The view function for the module being defined: the intrinsic when compiled, else identity."""
+    return _identity if _plain_now() else _borrowed_intrinsic
+
+
+_plain_lock = threading.Lock()
+_plain_modules: dict[str, ModuleType] = {}
+
+
+def plain(name: str = "benchkit.sim.kernel") -> ModuleType:
+    """A copy of kernel module ``name`` whose functions are plain Python (the same source).
+
+    The copies of :data:`KERNEL_MODULES` are loaded once, in order, each seeing the others'
+    plain copies; the compiled modules in ``sys.modules`` are left as they were.
+    """
+    with _plain_lock:
+        if not _plain_modules:
+            saved = {m: sys.modules.get(m) for m in KERNEL_MODULES}
+            _state.plain = True
+            try:
+                for m in KERNEL_MODULES:
+                    spec = importlib.util.find_spec(m)
+                    mod = importlib.util.module_from_spec(spec)
+                    sys.modules[m] = mod  # so the next module's imports bind the plain copy
+                    spec.loader.exec_module(mod)
+                    _plain_modules[m] = mod
+            except BaseException:
+                _plain_modules.clear()
+                raise
+            finally:
+                _state.plain = False
+                for m, mod in saved.items():
+                    if mod is None:
+                        sys.modules.pop(m, None)
+                    else:
+                        sys.modules[m] = mod
+        return _plain_modules[name]

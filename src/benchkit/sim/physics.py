@@ -1,0 +1,287 @@
+"""The simulator's component physics, one numba source (see ``benchkit.sim.jit``).
+
+Each function is one piece of the paper's driveline model on plain floats and 1-D/2-D float
+arrays, called by the time loop (``benchkit.sim.kernel``) and by the component classes the rest
+of benchkit uses (``Engine``, ``TorqueConverter``, ``RoadLoad``, ``SpeedSchedule``, ``Driver``,
+``ThermalOil``). Tables are clamped at their edges: a table is held constant beyond its axes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from benchkit.sim.jit import jit
+
+#: gravity [m/s²], as the paper uses
+G_MPS2 = 9.8
+RPM_TO_RADS = math.pi / 30.0
+#: Eq. 4's constant: u_a [km/h] = 0.377 r_w n / (i i0) with n in r/min, r_w in m
+EQ4_KMH = 0.377
+
+
+@jit
+def bisect_right(xs, x):
+    """Index of the first element > ``x`` on the increasing ``xs`` (Python's ``bisect_right``)."""
+    lo, hi = 0, xs.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < xs[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@jit
+def bisect_left(xs, x):
+    """Index of the first element >= ``x`` (Python's ``bisect_left``)."""
+    lo, hi = 0, xs.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if xs[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@jit
+def interp1(xs, ys, x):
+    """Linear in ``x`` on the increasing axis ``xs``, clamped at the ends (as ``np.interp``)."""
+    n = xs.shape[0]
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[n - 1]:
+        return ys[n - 1]
+    k = bisect_right(xs, x) - 1
+    return ys[k] + (x - xs[k]) / (xs[k + 1] - xs[k]) * (ys[k + 1] - ys[k])
+
+
+@jit
+def bilinear(xs, ys, z, x, y):
+    """Bilinear on the grid ``z[i, j]`` over the axes ``xs`` x ``ys``, clamped at the edges."""
+    nx, ny = xs.shape[0], ys.shape[0]
+    x = min(max(x, xs[0]), xs[nx - 1])
+    y = min(max(y, ys[0]), ys[ny - 1])
+    i = min(bisect_right(xs, x) - 1, nx - 2)
+    j = min(bisect_right(ys, y) - 1, ny - 2)
+    u = (x - xs[i]) / (xs[i + 1] - xs[i])
+    w = (y - ys[j]) / (ys[j + 1] - ys[j])
+    return ((1 - u) * (1 - w) * z[i, j] + u * (1 - w) * z[i + 1, j]
+            + (1 - u) * w * z[i, j + 1] + u * w * z[i + 1, j + 1])
+
+
+# --- road load and vehicle ---------------------------------------------------------------------
+
+@jit
+def road_force_n(f0_n, f1_n_per_kmh, f2_n_per_kmh2, speed_mps, grade, mass_kg):
+    """Road-load force [N]: f0 + f1 u + f2 u² with u in km/h (Eq. 47, 26-29), plus the grade
+    force G m i_R (Eq. 30). No rolling resistance at standstill (the brake or creep holds the car)."""
+    u = speed_mps * 3.6
+    f = f0_n + f1_n_per_kmh * u + f2_n_per_kmh2 * u * u  # Eq. 47
+    if speed_mps <= 0.0:
+        f = 0.0
+    return f + G_MPS2 * mass_kg * grade  # Eq. 30
+
+
+@jit
+def ratio_for_speed(input_speed_rpm, v_kmh, wheel_radius_m, final_drive, ratio_min, ratio_max):
+    """CVT ratio that turns the input at ``input_speed_rpm`` at ``v_kmh`` (Eq. 4 with i_TC = 1
+    solved for i), held inside the ratio range (Eq. 16); the largest ratio when standing."""
+    if v_kmh <= 0.5:
+        return ratio_max
+    i = input_speed_rpm * EQ4_KMH * wheel_radius_m / (v_kmh * final_drive)  # Eq. 4
+    return min(ratio_max, max(ratio_min, i))  # Eq. 16
+
+
+# --- engine --------------------------------------------------------------------------------------
+
+@jit
+def engine_torque_nm(speeds_rpm, throttles_pct, torque_nm, throttle_pct, speed_rpm):
+    """T_e(alpha, n_e) [N·m] from the throttle map ``torque_nm[speed, throttle]`` (Eq. 1), bilinear.
+
+    The contract's default map has two throttle columns, 0 % = motoring torque T_M(n) (Eq. 3)
+    and 100 % = full load T_max(n): T_e = T_M + alpha/100 (T_max - T_M).
+    """
+    return bilinear(speeds_rpm, throttles_pct, torque_nm, speed_rpm, throttle_pct)
+
+
+@jit
+def throttle_for_torque(speeds_rpm, throttles_pct, torque_nm, want_nm, speed_rpm):
+    """Throttle [%] that gives ``want_nm`` at ``speed_rpm`` (Eq. 1 inverted on the throttle map,
+    torque rising with throttle), held at the map's lowest and highest throttle."""
+    na = throttles_pct.shape[0]
+    t_prev = bilinear(speeds_rpm, throttles_pct, torque_nm, speed_rpm, throttles_pct[0])
+    if want_nm <= t_prev:
+        return throttles_pct[0]
+    for j in range(1, na):
+        t_j = bilinear(speeds_rpm, throttles_pct, torque_nm, speed_rpm, throttles_pct[j])
+        if want_nm <= t_j:
+            return throttles_pct[j - 1] + (want_nm - t_prev) / (t_j - t_prev) * (throttles_pct[j] - throttles_pct[j - 1])
+        t_prev = t_j
+    return throttles_pct[na - 1]
+
+
+@jit
+def fuel_rate_gps(fuel_speeds_rpm, fuel_torques_nm, fuel_g_per_s, cutoff_rpm, speed_rpm, torque_nm, throttle_pct):
+    """Fuel flow [g/s] (Eq. 5): bilinear in the map, clamped at its edges; 0 while the throttle is
+    closed above the cut-off speed (overrun fuel cut)."""
+    if throttle_pct <= 0.0 and speed_rpm > cutoff_rpm:
+        return 0.0
+    return bilinear(fuel_speeds_rpm, fuel_torques_nm, fuel_g_per_s, speed_rpm, torque_nm)
+
+
+# --- torque converter ----------------------------------------------------------------------------
+
+@jit
+def converter_torques(speed_ratio, pump_coeff, torque_ratio, pump_rpm, turbine_rpm):
+    """(pump torque, turbine torque [N·m], d pump torque / d pump speed [N·m per r/min]).
+
+    SAE J643: T_B = c(SR) n_B² with c = 1/K² (Eq. 10), T_T = TR(SR) T_B (Eq. 12), SR = n_T / n_B
+    (Eq. 9). Above SR = 1 (overrun) the turbine drives the pump with the coefficient mirrored at
+    1/SR and torque ratio 1.
+    """
+    if pump_rpm <= 1e-6:
+        return 0.0, 0.0, 0.0
+    sr = turbine_rpm / pump_rpm  # Eq. 9
+    if sr <= 1.0:
+        c = interp1(speed_ratio, pump_coeff, sr)
+        tb = c * pump_rpm * pump_rpm  # Eq. 10
+        return tb, interp1(speed_ratio, torque_ratio, sr) * tb, 2.0 * c * pump_rpm  # Eq. 12
+    c = interp1(speed_ratio, pump_coeff, 1.0 / sr)
+    tb = -c * turbine_rpm * turbine_rpm
+    return tb, tb, 0.0
+
+
+# --- CVT loss map (Eq. 43-45 with the lookup rules of benchkit.maps.lookup) -----------------------
+
+@jit
+def _band(L, SHI, KLO, b, s, i, u, mode, j, v, dt):
+    """Linear in ratio between grid ratios i, i+1 of band s of bound b (rules 3, 4 in torque)."""
+    if mode == 0:
+        a = L[b, s, i, j] + v * (L[b, s, i, j + 1] - L[b, s, i, j])
+        c = L[b, s, i + 1, j] + v * (L[b, s, i + 1, j + 1] - L[b, s, i + 1, j])
+    elif mode == 1:  # rule 3: above the top torque, the last cell's slope
+        nt = L.shape[3]
+        a = L[b, s, i, nt - 1] + SHI[b, s, i] * dt
+        c = L[b, s, i + 1, nt - 1] + SHI[b, s, i + 1] * dt
+    else:  # rule 4: below the lowest torque, proportional to torque
+        a = KLO[b, s, i] * dt
+        c = KLO[b, s, i + 1] * dt
+    return a + u * (c - a)
+
+
+@jit
+def _bound(L, SHI, KLO, b, s0, s1, w, i, u, mode, j, v, dt):
+    band0 = _band(L, SHI, KLO, b, s0, i, u, mode, j, v, dt)
+    if w == 0.0:
+        return band0
+    band1 = _band(L, SHI, KLO, b, s1, i, u, mode, j, v, dt)
+    return band0 + w * (band1 - band0)
+
+
+@jit
+def map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm):
+    """CVT torque loss [N·m] of the map tables, ``blend`` between the bounds (-1 lower, 0 mean,
+    +1 upper; ``L`` stacks mean, lower, upper).
+
+    Rules: 1 ratio clamped to the grid; 2 linear in ratio; 3 above the top torque the last cell's
+    slope; 4 below the lowest torque proportional to torque; 5 overrun (negative torque) as the
+    same positive torque (VECTO convention). Speed (Eq. 45): ``rule`` 0 piecewise (n_p <= band
+    edge -> that band), 1 linear between band speeds.
+    """
+    if ratio != ratio or speed_rpm != speed_rpm or torque_nm != torque_nm:
+        return math.nan
+    t = -torque_nm if torque_nm < 0 else torque_nm  # rule 5
+    nt, nr = tq.shape[0], rl.shape[0]
+    j, v, dt = 0, 0.0, 0.0
+    if t >= tq[nt - 1]:
+        mode, dt = 1, t - tq[nt - 1]
+    elif t < tq[0]:
+        mode, dt = 2, t
+    else:
+        mode = 0
+        j = bisect_right(tq, t) - 1
+        v = (t - tq[j]) / (tq[j + 1] - tq[j])
+    r = min(max(ratio, rl[0]), rl[nr - 1])  # rule 1
+    i = min(bisect_right(rl, r) - 1, nr - 2)
+    u = (r - rl[i]) / (rl[i + 1] - rl[i])  # rule 2
+    if rule == 0:  # Eq. 45, piecewise: n_p <= edge -> lower band
+        s0 = bisect_left(edges, speed_rpm)
+        s1, w = s0, 0.0
+    else:  # interpolated between band speeds
+        ns = speeds.shape[0]
+        if ns == 1:
+            s0, s1, w = 0, 0, 0.0
+        else:
+            n = min(max(speed_rpm, speeds[0]), speeds[ns - 1])
+            s0 = min(bisect_right(speeds, n) - 1, ns - 2)
+            s1 = s0 + 1
+            w = (n - speeds[s0]) / (speeds[s1] - speeds[s0])
+    mean = _bound(L, SHI, KLO, 0, s0, s1, w, i, u, mode, j, v, dt)
+    if blend == 0.0:
+        return mean
+    if blend == -1.0:
+        return _bound(L, SHI, KLO, 1, s0, s1, w, i, u, mode, j, v, dt)
+    if blend == 1.0:
+        return _bound(L, SHI, KLO, 2, s0, s1, w, i, u, mode, j, v, dt)
+    if blend > 0.0:
+        return mean + blend * (_bound(L, SHI, KLO, 2, s0, s1, w, i, u, mode, j, v, dt) - mean)
+    return mean + blend * (mean - _bound(L, SHI, KLO, 1, s0, s1, w, i, u, mode, j, v, dt))
+
+
+@jit
+def cvt_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, interp_weight, oil_loss_per_k, oil_ref_c, oil_c,
+                ratio, speed_rpm, torque_nm):
+    """The driveline's CVT loss [N·m]: the map (:func:`map_loss_nm`), moved ``interp_weight`` of the
+    way from its own speed rule to the interpolated one (clipped at 0), scaled by
+    max(0, 1 + k (oil - oil_ref)) where an oil-temperature law is set (``oil_loss_per_k`` != 0)."""
+    loss = map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm)
+    if interp_weight != 0.0:
+        other = map_loss_nm(1, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm)
+        loss = max(loss + interp_weight * (other - loss), 0.0)
+    if oil_loss_per_k != 0.0:
+        loss = loss * max(0.0, 1.0 + oil_loss_per_k * (oil_c - oil_ref_c))
+    return loss
+
+
+# --- driver and oil --------------------------------------------------------------------------------
+
+@jit
+def driver_force_n(kp_per_s, ki_per_s2, integral_limit_mps_s, force_rate_n_per_s, integral, last_force_n, first,
+                   v_mps, v_ref_now, v_ref_ahead, ff_force_n, m_eff_kg, dt_s):
+    """One step of the driver: (demanded wheel force [N], new speed-error integral [m], last force [N]).
+
+    Feed-forward ``ff_force_n`` (m_eff a_ref + F_road(v_ref)) plus a PI term on the speed error:
+    proportional on the look-ahead error, integral on the present one (limited); standing with a
+    standing target forgets the integral; the force change per step is rate limited.
+    """
+    err = v_ref_ahead - v_mps
+    integral = max(-integral_limit_mps_s, min(integral_limit_mps_s, integral + (v_ref_now - v_mps) * dt_s))
+    if v_ref_ahead <= 0.0 and v_mps <= 0.05:
+        integral = 0.0  # standing: hold the brake, forget the integral
+    f = ff_force_n + m_eff_kg * (kp_per_s * err + ki_per_s2 * integral)
+    if not first and force_rate_n_per_s != math.inf:
+        step = force_rate_n_per_s * dt_s
+        f = max(last_force_n - step, min(last_force_n + step, f))
+    return f, integral, f
+
+
+@jit
+def oil_step_c(oil_c, cvt_loss_w, dt_s, heat_capacity_j_per_k, warmer_w_per_k, coolant_c, cooler_w_per_k,
+               cooler_open_w_per_k, thermostat_c, ambient_c):
+    """Oil temperature [°C] after ``dt_s`` (explicit): C dθ/dt = P_loss + G_w (θ_coolant - θ) - G_a(θ) (θ - θ_amb)."""
+    g_a = cooler_open_w_per_k if oil_c > thermostat_c else cooler_w_per_k
+    q = max(cvt_loss_w, 0.0) + warmer_w_per_k * (coolant_c - oil_c) - g_a * (oil_c - ambient_c)
+    return oil_c + dt_s * q / heat_capacity_j_per_k
+
+
+@jit
+def bilinear_many(xs, ys, z, x, y):
+    """:func:`bilinear` at every point of the 1-D arrays ``x``, ``y`` (same length)."""
+    out = np.empty(x.shape[0])
+    for k in range(x.shape[0]):
+        out[k] = bilinear(xs, ys, z, x[k], y[k])
+    return out
