@@ -149,7 +149,7 @@ def test_borrowed_views_take_arrays_only():
     from numba import njit
     from numba.core.errors import TypingError
 
-    from benchkit.sim.jit import _borrowed_intrinsic
+    from benchkit.jit import _borrowed_intrinsic
 
     @njit
     def f(x):

@@ -14,7 +14,7 @@ import pytest
 from benchkit.maps import MapLookup
 from benchkit.sim import compiled
 from benchkit.sim.cycles import get_cycle
-from benchkit.sim.jit import plain
+from benchkit.jit import plain
 from benchkit.sim.loop import simulate
 from benchkit.sim.model import Standstill
 from benchkit.sim.oil import ThermalOil
@@ -34,6 +34,8 @@ def test_the_plain_copy_is_plain_python_and_the_module_is_compiled():
     assert isinstance(kernel.run_variant, CPUDispatcher) and isinstance(physics.bilinear, CPUDispatcher)
     assert not isinstance(k_py.run_variant, CPUDispatcher) and not isinstance(ph_py.bilinear, CPUDispatcher)
     assert k_py.bilinear is ph_py.bilinear  # the plain kernel calls the plain physics, not the compiled one
+    rules_py = plain("benchkit.maps.rules")
+    assert ph_py.map_loss_nm is rules_py.map_loss_nm and not isinstance(rules_py.map_loss_nm, CPUDispatcher)
     assert k_py.run_variant.__code__.co_filename == kernel.run_variant.py_func.__code__.co_filename  # one file
 
 

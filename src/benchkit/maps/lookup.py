@@ -30,12 +30,12 @@ together, returning an ``ndarray`` of the broadcast shape).
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
+from benchkit.maps import rules
 from benchkit.maps.build import MapSet, band_edges_rpm
 
 #: The extrapolation rule in words, as recorded in every artefact's manifest.
@@ -64,9 +64,9 @@ class SpeedRule:
     kernel_code: int | None = None
 
     def __init__(self, speeds_rpm: np.ndarray):
-        self.speeds = np.asarray(speeds_rpm, dtype=float)
+        self.speeds = np.ascontiguousarray(speeds_rpm, dtype=float)
         self.speed_list = self.speeds.tolist()
-        self.edges = band_edges_rpm(self.speeds)  # Eq. 45 interval limits
+        self.edges = np.ascontiguousarray(band_edges_rpm(self.speeds), dtype=float)  # Eq. 45 interval limits
         self.edge_list = self.edges.tolist()
 
     def scalar(self, speed_rpm: float) -> ScalarWeights:  # pragma: no cover - interface
@@ -107,12 +107,10 @@ class Piecewise(SpeedRule):
     kernel_code = 0
 
     def scalar(self, speed_rpm: float) -> ScalarWeights:
-        s = bisect_left(self.edge_list, speed_rpm)  # Eq. 45: n_p <= 1250 -> band 0, ...
-        return s, s, 0.0
+        return rules.speed_weights(rules.PIECEWISE, self.speeds, self.edges, float(speed_rpm))  # Eq. 45
 
     def array(self, speed_rpm: np.ndarray) -> ArrayWeights:
-        s = np.searchsorted(self.edges, speed_rpm, side="left")  # Eq. 45
-        return s, s, np.zeros(np.shape(speed_rpm))
+        return _weights_array(rules.PIECEWISE, self.speeds, self.edges, speed_rpm)
 
 
 @register_lookup("interpolated")
@@ -122,21 +120,18 @@ class Interpolated(SpeedRule):
     kernel_code = 1
 
     def scalar(self, speed_rpm: float) -> ScalarWeights:
-        sp = self.speed_list
-        if len(sp) == 1:
-            return 0, 0, 0.0
-        n = min(max(speed_rpm, sp[0]), sp[-1])
-        s = min(bisect_right(sp, n) - 1, len(sp) - 2)
-        return s, s + 1, (n - sp[s]) / (sp[s + 1] - sp[s])
+        return rules.speed_weights(rules.INTERPOLATED, self.speeds, self.edges, float(speed_rpm))
 
     def array(self, speed_rpm: np.ndarray) -> ArrayWeights:
-        sp = self.speeds
-        if sp.size == 1:
-            z = np.zeros(np.shape(speed_rpm), dtype=np.intp)
-            return z, z, np.zeros(np.shape(speed_rpm))
-        n = np.clip(speed_rpm, sp[0], sp[-1])
-        s = np.clip(np.searchsorted(sp, n, side="right") - 1, 0, sp.size - 2)
-        return s, s + 1, (n - sp[s]) / (sp[s + 1] - sp[s])
+        return _weights_array(rules.INTERPOLATED, self.speeds, self.edges, speed_rpm)
+
+
+def _weights_array(rule: int, speeds: np.ndarray, edges: np.ndarray, speed_rpm) -> ArrayWeights:
+    """:func:`benchkit.maps.rules.speed_weights` at every speed of ``speed_rpm`` (any shape)."""
+    n = np.asarray(speed_rpm, dtype=float)
+    s0, s1, w = rules.speed_weights_many(rule, speeds, np.ascontiguousarray(edges, dtype=float),
+                                         np.ascontiguousarray(n.ravel()))
+    return s0.reshape(n.shape), s1.reshape(n.shape), w.reshape(n.shape)
 
 
 BOUNDS = {"mean": "loss_nm", "lower": "loss_lower_nm", "upper": "loss_upper_nm"}
@@ -195,10 +190,11 @@ class MapLookup:
         slope = (loss[:, :, -1] - loss[:, :, -2]) / (tq[-1] - tq[-2])
         self.slope_hi = np.clip(slope, 0.0, loss[:, :, -1] / t_hi)  # rule 3
         self.k_lo = loss[:, :, 0] / tq[0]  # rule 4: L(T) = L(T_1) T / T_1
-        self._l, self._tql, self._rl = loss.tolist(), tq.tolist(), self.ratios.tolist()
-        self._shi, self._klo = self.slope_hi.tolist(), self.k_lo.tolist()
-        self._flat = (np.ascontiguousarray(loss).ravel(), np.ascontiguousarray(self.slope_hi).ravel(),
-                      np.ascontiguousarray(self.k_lo).ravel())
+        self._tql = tq.tolist()
+        f = np.ascontiguousarray
+        self.ratios, self.tq = f(self.ratios, dtype=float), f(tq, dtype=float)
+        # one bound on the rules' bounds axis
+        self._tables4 = (f(loss[None], dtype=float), f(self.slope_hi[None], dtype=float), f(self.k_lo[None], dtype=float))
 
     def loss_tables(self) -> LossTables | None:
         """The lookup as :class:`LossTables`; None for a method without a ``kernel_code``."""
@@ -211,82 +207,29 @@ class MapLookup:
                           f(self.ratios, dtype=float), f(self.tq, dtype=float), f(self.loss, dtype=float),
                           f(self.slope_hi, dtype=float), f(self.k_lo, dtype=float))
 
-    # --- scalar fast path ---------------------------------------------------------------
+    # --- the rules: one numba source (benchkit.maps.rules), shared with the simulator ----------
     def _loss_scalar(self, ratio: float, speed_rpm: float, torque_nm: float) -> float:
-        if ratio != ratio or speed_rpm != speed_rpm or torque_nm != torque_nm:
+        if speed_rpm != speed_rpm:
             return math.nan
-        t = -torque_nm if torque_nm < 0 else torque_nm  # rule 5: mirrored, loss positive
-        tq, rl = self._tql, self._rl
-        if t >= tq[-1]:
-            mode, dt = 1, t - tq[-1]
-        elif t < tq[0]:
-            mode, dt = 2, t
-        else:
-            mode = 0
-            j = bisect_right(tq, t) - 1
-            v = (t - tq[j]) / (tq[j + 1] - tq[j])
-        r = min(max(ratio, rl[0]), rl[-1])  # rule 1
-        i = min(bisect_right(rl, r) - 1, len(rl) - 2)
-        u = (r - rl[i]) / (rl[i + 1] - rl[i])
         s0, s1, w = self.rule.scalar(speed_rpm)
-        lo, shi, klo = self._l, self._shi, self._klo
+        L, shi, klo = self._tables4
+        return float(rules.loss_at_weights(L, shi, klo, self.ratios, self.tq, 0, int(s0), int(s1), float(w),
+                                           float(ratio), float(torque_nm)))
 
-        def row(s: int, k: int) -> float:
-            if mode == 0:
-                a = lo[s][k]
-                return a[j] + v * (a[j + 1] - a[j])  # bilinear: linear in torque
-            if mode == 1:
-                return lo[s][k][-1] + shi[s][k] * dt  # rule 3
-            return klo[s][k] * dt  # rule 4
-
-        a, b = row(s0, i), row(s0, i + 1)
-        band0 = a + u * (b - a)  # linear in ratio
-        if w == 0.0:
-            return band0
-        a, b = row(s1, i), row(s1, i + 1)
-        band1 = a + u * (b - a)
-        return band0 + w * (band1 - band0)  # interpolated: linear in speed
-
-    # --- array path ---------------------------------------------------------------------
     def _loss_array(self, ratio: np.ndarray, speed_rpm: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:
-        # the same arithmetic as the scalar path; flat ``take`` and min/max instead of 3-D fancy
-        # indexing and np.clip (the simulator's batch calls this several times per time step)
         ratio, speed_rpm, torque_nm = np.broadcast_arrays(
             np.asarray(ratio, dtype=float), np.asarray(speed_rpm, dtype=float),
             np.asarray(torque_nm, dtype=float))
-        tq, rl = self.tq, self.ratios
-        nb, nr, nt = self.loss.shape
-        t = np.abs(torque_nm)  # rule 5
-        j = np.minimum(np.maximum(np.searchsorted(tq, t, side="right") - 1, 0), tq.size - 2)
-        v = (t - tq[j]) / (tq[j + 1] - tq[j])
-        hi, low = t >= tq[-1], t < tq[0]
-        dt = np.where(hi, t - tq[-1], t)
-        r = np.minimum(np.maximum(ratio, rl[0]), rl[-1])  # rule 1
-        i = np.minimum(np.maximum(np.searchsorted(rl, r, side="right") - 1, 0), rl.size - 2)
-        u = (r - rl[i]) / (rl[i + 1] - rl[i])
-        s0, s1, w = self.rule.array(speed_rpm)
-        s0 = np.minimum(np.maximum(s0, 0), nb - 1)
-        L, shi, klo = self._flat
-
-        def row(s: np.ndarray, k: np.ndarray) -> np.ndarray:
-            sk = s * nr + k
-            base = sk * nt + j
-            a, b = L.take(base), L.take(base + 1)
-            inner = a + v * (b - a)
-            upper = L.take(sk * nt + (nt - 1)) + shi.take(sk) * dt  # rule 3
-            return np.where(hi, upper, np.where(low, klo.take(sk) * dt, inner))  # rule 4
-
-        r00, r01 = row(s0, i), row(s0, i + 1)
-        band0 = r00 + u * (r01 - r00)
-        if w.any():  # a second band only where the method weights one (never for piecewise)
-            s1 = np.minimum(np.maximum(s1, 0), nb - 1)
-            r10, r11 = row(s1, i), row(s1, i + 1)
-            band1 = r10 + u * (r11 - r10)
-            out = np.where(w == 0.0, band0, band0 + w * (band1 - band0))
-        else:
-            out = band0
-        bad = np.isnan(ratio) | np.isnan(speed_rpm) | np.isnan(torque_nm)
-        return np.where(bad, np.nan, out) if bad.any() else out
+        shape = ratio.shape
+        n = np.ascontiguousarray(speed_rpm.ravel())
+        s0, s1, w = self.rule.array(n)
+        s0 = np.ascontiguousarray(np.broadcast_to(s0, n.shape), dtype=np.int64)
+        s1 = np.ascontiguousarray(np.broadcast_to(s1, n.shape), dtype=np.int64)
+        w = np.where(np.isnan(n), np.nan, np.broadcast_to(np.asarray(w, dtype=float), n.shape))
+        L, shi, klo = self._tables4
+        out = rules.loss_at_weights_many(L, shi, klo, self.ratios, self.tq, s0, s1, np.ascontiguousarray(w),
+                                         np.ascontiguousarray(ratio.ravel()), np.ascontiguousarray(torque_nm.ravel()))
+        return out.reshape(shape)
 
     # --- public -------------------------------------------------------------------------
     def torque_loss_nm(self, ratio, input_speed_rpm, input_torque_nm):

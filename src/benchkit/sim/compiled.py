@@ -1,5 +1,5 @@
 """A :class:`Driveline` and a cycle packed into the records of ``benchkit.sim.kernel``, and the
-call that runs the kernel, compiled or as plain Python (the same source, ``benchkit.sim.jit``).
+call that runs the kernel, compiled or as plain Python (the same source, ``benchkit.jit``).
 
 Every driveline benchkit builds runs here: its CVT loss is a map lookup that hands over its
 numbers (``benchkit.maps.MapLookup.loss_tables``, or :func:`tabulate_loss` for a loss written
@@ -186,7 +186,7 @@ def _kernel(implementation: str):
     if implementation not in IMPLEMENTATIONS:
         raise ValueError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}")
     if implementation == "python":
-        from benchkit.sim.jit import plain
+        from benchkit.jit import plain
 
         return plain("benchkit.sim.kernel")
     from benchkit.sim import kernel

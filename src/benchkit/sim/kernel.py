@@ -1,5 +1,5 @@
 """The forward time loop, the only one benchkit has: driver -> throttle -> ratio schedule -> TC ->
-CVT -> vehicle, for one or many variants of a driveline. One numba source (``benchkit.sim.jit``):
+CVT -> vehicle, for one or many variants of a driveline. One numba source (``benchkit.jit``):
 ``simulate(..., implementation="python")`` runs this very code as plain Python.
 
 Forward (driver in the loop): the car accelerates from the torque its engine makes through the
@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import prange
 
-from benchkit.sim.jit import borrowed, jit
+from benchkit.jit import borrowed, jit
 from benchkit.sim.kernel_inputs import (
     N_SERIES,
     O_ACCESSORY_J,

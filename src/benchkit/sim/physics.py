@@ -1,4 +1,4 @@
-"""The simulator's component physics, one numba source (see ``benchkit.sim.jit``).
+"""The simulator's component physics, one numba source (see ``benchkit.jit``).
 
 Each function is one piece of the paper's driveline model on plain floats and 1-D/2-D float
 arrays, called by the time loop (``benchkit.sim.kernel``) and by the component classes the rest
@@ -12,39 +12,14 @@ import math
 
 import numpy as np
 
-from benchkit.sim.jit import jit
+from benchkit.jit import jit
+from benchkit.maps.rules import bisect_left, bisect_right, map_loss_nm  # noqa: F401 - one source
 
 #: gravity [m/s²], as the paper uses
 G_MPS2 = 9.8
 RPM_TO_RADS = math.pi / 30.0
 #: Eq. 4's constant: u_a [km/h] = 0.377 r_w n / (i i0) with n in r/min, r_w in m
 EQ4_KMH = 0.377
-
-
-@jit
-def bisect_right(xs, x):
-    """Index of the first element > ``x`` on the increasing ``xs`` (Python's ``bisect_right``)."""
-    lo, hi = 0, xs.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if x < xs[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return lo
-
-
-@jit
-def bisect_left(xs, x):
-    """Index of the first element >= ``x`` (Python's ``bisect_left``)."""
-    lo, hi = 0, xs.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if xs[mid] < x:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
 
 
 @jit
@@ -155,82 +130,7 @@ def converter_torques(speed_ratio, pump_coeff, torque_ratio, pump_rpm, turbine_r
     return tb, tb, 0.0
 
 
-# --- CVT loss map (Eq. 43-45 with the lookup rules of benchkit.maps.lookup) -----------------------
-
-@jit
-def _band(L, SHI, KLO, b, s, i, u, mode, j, v, dt):
-    """Linear in ratio between grid ratios i, i+1 of band s of bound b (rules 3, 4 in torque)."""
-    if mode == 0:
-        a = L[b, s, i, j] + v * (L[b, s, i, j + 1] - L[b, s, i, j])
-        c = L[b, s, i + 1, j] + v * (L[b, s, i + 1, j + 1] - L[b, s, i + 1, j])
-    elif mode == 1:  # rule 3: above the top torque, the last cell's slope
-        nt = L.shape[3]
-        a = L[b, s, i, nt - 1] + SHI[b, s, i] * dt
-        c = L[b, s, i + 1, nt - 1] + SHI[b, s, i + 1] * dt
-    else:  # rule 4: below the lowest torque, proportional to torque
-        a = KLO[b, s, i] * dt
-        c = KLO[b, s, i + 1] * dt
-    return a + u * (c - a)
-
-
-@jit
-def _bound(L, SHI, KLO, b, s0, s1, w, i, u, mode, j, v, dt):
-    band0 = _band(L, SHI, KLO, b, s0, i, u, mode, j, v, dt)
-    if w == 0.0:
-        return band0
-    band1 = _band(L, SHI, KLO, b, s1, i, u, mode, j, v, dt)
-    return band0 + w * (band1 - band0)
-
-
-@jit
-def map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm):
-    """CVT torque loss [N·m] of the map tables, ``blend`` between the bounds (-1 lower, 0 mean,
-    +1 upper; ``L`` stacks mean, lower, upper).
-
-    Rules: 1 ratio clamped to the grid; 2 linear in ratio; 3 above the top torque the last cell's
-    slope; 4 below the lowest torque proportional to torque; 5 overrun (negative torque) as the
-    same positive torque (VECTO convention). Speed (Eq. 45): ``rule`` 0 piecewise (n_p <= band
-    edge -> that band), 1 linear between band speeds.
-    """
-    if ratio != ratio or speed_rpm != speed_rpm or torque_nm != torque_nm:
-        return math.nan
-    t = -torque_nm if torque_nm < 0 else torque_nm  # rule 5
-    nt, nr = tq.shape[0], rl.shape[0]
-    j, v, dt = 0, 0.0, 0.0
-    if t >= tq[nt - 1]:
-        mode, dt = 1, t - tq[nt - 1]
-    elif t < tq[0]:
-        mode, dt = 2, t
-    else:
-        mode = 0
-        j = bisect_right(tq, t) - 1
-        v = (t - tq[j]) / (tq[j + 1] - tq[j])
-    r = min(max(ratio, rl[0]), rl[nr - 1])  # rule 1
-    i = min(bisect_right(rl, r) - 1, nr - 2)
-    u = (r - rl[i]) / (rl[i + 1] - rl[i])  # rule 2
-    if rule == 0:  # Eq. 45, piecewise: n_p <= edge -> lower band
-        s0 = bisect_left(edges, speed_rpm)
-        s1, w = s0, 0.0
-    else:  # interpolated between band speeds
-        ns = speeds.shape[0]
-        if ns == 1:
-            s0, s1, w = 0, 0, 0.0
-        else:
-            n = min(max(speed_rpm, speeds[0]), speeds[ns - 1])
-            s0 = min(bisect_right(speeds, n) - 1, ns - 2)
-            s1 = s0 + 1
-            w = (n - speeds[s0]) / (speeds[s1] - speeds[s0])
-    mean = _bound(L, SHI, KLO, 0, s0, s1, w, i, u, mode, j, v, dt)
-    if blend == 0.0:
-        return mean
-    if blend == -1.0:
-        return _bound(L, SHI, KLO, 1, s0, s1, w, i, u, mode, j, v, dt)
-    if blend == 1.0:
-        return _bound(L, SHI, KLO, 2, s0, s1, w, i, u, mode, j, v, dt)
-    if blend > 0.0:
-        return mean + blend * (_bound(L, SHI, KLO, 2, s0, s1, w, i, u, mode, j, v, dt) - mean)
-    return mean + blend * (mean - _bound(L, SHI, KLO, 1, s0, s1, w, i, u, mode, j, v, dt))
-
+# --- CVT loss: the map's rules (benchkit.maps.rules) and the driveline's loss laws -----------------
 
 @jit
 def cvt_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, interp_weight, oil_loss_per_k, oil_ref_c, oil_c,

@@ -1,7 +1,8 @@
-"""One source for the simulator's physics, run compiled by numba or as plain Python.
+"""One source for benchkit's numerical physics, run compiled by numba or as plain Python.
 
-The component functions (``benchkit.sim.physics``) and the time loop (``benchkit.sim.kernel``)
-are written once, as numba ``njit`` functions. :func:`plain` loads a second copy of those modules
+The CVT map's lookup rules (``benchkit.maps.rules``), the simulator's component functions
+(``benchkit.sim.physics``) and its time loop (``benchkit.sim.kernel``) are written once, as numba
+``njit`` functions. :func:`plain` loads a second copy of those modules
 with every decorator a no-op, so the very same source runs as plain Python: in the debugger, in
 coverage, and in the tests that run every simulator check both ways (as pvlib runs ``spa.py``).
 Setting the environment variable ``NUMBA_DISABLE_JIT=1`` makes numba itself run everything as
@@ -21,7 +22,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 #: the modules that form the kernel, in import order (each may import the ones before it)
-KERNEL_MODULES = ("benchkit.sim.physics", "benchkit.sim.kernel")
+KERNEL_MODULES = ("benchkit.maps.rules", "benchkit.sim.physics", "benchkit.sim.kernel")
 
 _state = threading.local()
 

@@ -1,0 +1,154 @@
+"""The map lookup's rules (Eq. 43-45) as numba functions: the one source that ``MapLookup`` and
+the simulator's time loop both run (compiled, or as plain Python: ``benchkit.jit``).
+
+Tables: ``L`` (bounds, bands, ratios, torques) torque loss [N·m], ``SHI`` (bounds, bands, ratios)
+the rule-3 slope above the top torque [N·m/N·m], ``KLO`` the rule-4 factor below the lowest
+torque [N·m/N·m], on the ratio axis ``rl`` and torque axis ``tq``. Rules: 1 ratio clamped to the
+grid; 2 linear in ratio and in torque; 3 above the top torque the last cell's slope; 4 below
+the lowest torque proportional to torque; 5 a negative (overrun) torque as the same positive one
+(VECTO convention). Speed (Eq. 45): band weights (s0, s1, w) from a speed rule.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from benchkit.jit import jit
+
+#: the speed rules the compiled code knows (``SpeedRule.kernel_code``)
+PIECEWISE, INTERPOLATED = 0, 1
+
+
+@jit
+def bisect_right(xs, x):
+    """Index of the first element > ``x`` on the increasing ``xs`` (Python's ``bisect_right``)."""
+    lo, hi = 0, xs.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < xs[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@jit
+def bisect_left(xs, x):
+    """Index of the first element >= ``x`` (Python's ``bisect_left``)."""
+    lo, hi = 0, xs.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if xs[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@jit
+def speed_weights(rule, speeds, edges, speed_rpm):
+    """Band weights (s0, s1, w) at ``speed_rpm``: value = (1 - w) band[s0] + w band[s1].
+
+    ``PIECEWISE`` (Eq. 45): the band whose interval holds n_p, ``n_p <= edge`` -> lower band;
+    ``INTERPOLATED``: linear between neighbouring band speeds, the end band outside them.
+    """
+    if rule == PIECEWISE:
+        s = bisect_left(edges, speed_rpm)  # Eq. 45: n_p <= 1250 -> band 0, ...
+        return s, s, 0.0
+    ns = speeds.shape[0]
+    if ns == 1:
+        return 0, 0, 0.0
+    n = min(max(speed_rpm, speeds[0]), speeds[ns - 1])
+    s = min(bisect_right(speeds, n) - 1, ns - 2)
+    return s, s + 1, (n - speeds[s]) / (speeds[s + 1] - speeds[s])
+
+
+@jit
+def _band(L, SHI, KLO, b, s, i, u, mode, j, v, dt):
+    """Linear in ratio between grid ratios i, i+1 of band s of bound b (rules 2-4 in torque)."""
+    if mode == 0:
+        a = L[b, s, i, j] + v * (L[b, s, i, j + 1] - L[b, s, i, j])
+        c = L[b, s, i + 1, j] + v * (L[b, s, i + 1, j + 1] - L[b, s, i + 1, j])
+    elif mode == 1:  # rule 3: above the top torque, the last cell's slope
+        nt = L.shape[3]
+        a = L[b, s, i, nt - 1] + SHI[b, s, i] * dt
+        c = L[b, s, i + 1, nt - 1] + SHI[b, s, i + 1] * dt
+    else:  # rule 4: below the lowest torque, proportional to torque
+        a = KLO[b, s, i] * dt
+        c = KLO[b, s, i + 1] * dt
+    return a + u * (c - a)  # rule 2: linear in ratio
+
+
+@jit
+def _cell(tq, rl, ratio, torque_nm):
+    """(ratio cell i, weight u, torque mode, torque cell j, weight v, torque beyond the grid dt)."""
+    t = -torque_nm if torque_nm < 0 else torque_nm  # rule 5
+    nt, nr = tq.shape[0], rl.shape[0]
+    j, v, dt = 0, 0.0, 0.0
+    if t >= tq[nt - 1]:
+        mode, dt = 1, t - tq[nt - 1]
+    elif t < tq[0]:
+        mode, dt = 2, t
+    else:
+        mode = 0
+        j = bisect_right(tq, t) - 1
+        v = (t - tq[j]) / (tq[j + 1] - tq[j])
+    r = min(max(ratio, rl[0]), rl[nr - 1])  # rule 1
+    i = min(bisect_right(rl, r) - 1, nr - 2)
+    u = (r - rl[i]) / (rl[i + 1] - rl[i])
+    return i, u, mode, j, v, dt
+
+
+@jit
+def loss_at_weights(L, SHI, KLO, rl, tq, b, s0, s1, w, ratio, torque_nm):
+    """Torque loss [N·m] of bound ``b`` with the band weights (s0, s1, w) (Eq. 43, 45); NaN in, NaN out."""
+    if ratio != ratio or torque_nm != torque_nm or w != w:
+        return math.nan
+    i, u, mode, j, v, dt = _cell(tq, rl, ratio, torque_nm)
+    band0 = _band(L, SHI, KLO, b, s0, i, u, mode, j, v, dt)
+    if w == 0.0:
+        return band0
+    band1 = _band(L, SHI, KLO, b, s1, i, u, mode, j, v, dt)
+    return band0 + w * (band1 - band0)  # linear in speed
+
+
+@jit
+def loss_at_weights_many(L, SHI, KLO, rl, tq, s0, s1, w, ratio, torque_nm):
+    """:func:`loss_at_weights` of bound 0 for 1-D arrays of equal length."""
+    out = np.empty(ratio.shape[0])
+    nb = L.shape[1]
+    for k in range(ratio.shape[0]):
+        a, c = min(max(s0[k], 0), nb - 1), min(max(s1[k], 0), nb - 1)
+        out[k] = loss_at_weights(L, SHI, KLO, rl, tq, 0, a, c, w[k], ratio[k], torque_nm[k])
+    return out
+
+
+@jit
+def map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm):
+    """CVT torque loss [N·m] with a compiled speed rule, ``blend`` between the bounds (``L``
+    stacks mean, lower, upper: -1 lower, 0 mean, +1 upper, linear between)."""
+    if speed_rpm != speed_rpm:
+        return math.nan
+    s0, s1, w = speed_weights(rule, speeds, edges, speed_rpm)
+    mean = loss_at_weights(L, SHI, KLO, rl, tq, 0, s0, s1, w, ratio, torque_nm)
+    if blend == 0.0:
+        return mean
+    if blend == -1.0:
+        return loss_at_weights(L, SHI, KLO, rl, tq, 1, s0, s1, w, ratio, torque_nm)
+    if blend == 1.0:
+        return loss_at_weights(L, SHI, KLO, rl, tq, 2, s0, s1, w, ratio, torque_nm)
+    if blend > 0.0:
+        return mean + blend * (loss_at_weights(L, SHI, KLO, rl, tq, 2, s0, s1, w, ratio, torque_nm) - mean)
+    return mean + blend * (mean - loss_at_weights(L, SHI, KLO, rl, tq, 1, s0, s1, w, ratio, torque_nm))
+
+
+@jit
+def speed_weights_many(rule, speeds, edges, speed_rpm):
+    """:func:`speed_weights` at every speed of the 1-D array ``speed_rpm``."""
+    n = speed_rpm.shape[0]
+    s0, s1, w = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)
+    for k in range(n):
+        s0[k], s1[k], w[k] = speed_weights(rule, speeds, edges, speed_rpm[k])
+    return s0, s1, w
