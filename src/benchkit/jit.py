@@ -11,18 +11,66 @@ Python; :func:`plain` does the same for one call without touching the process' s
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
+import os
 import sys
 import threading
+from pathlib import Path
 from types import ModuleType
 
 import numba
 from numba import types
-from numba.core import cgutils
+from numba.core import caching, cgutils
 from numba.extending import intrinsic
 
 #: the modules that form the kernel, in import order (each may import the ones before it)
 KERNEL_MODULES = ("benchkit.maps.rules", "benchkit.sim.physics", "benchkit.sim.kernel")
+_HERE = Path(__file__).resolve().parent
+#: every source file whose code the compiled kernel contains
+KERNEL_FILES = tuple(str(_HERE / f) for f in ("maps/rules.py", "sim/physics.py", "sim/kernel.py",
+                                                "sim/kernel_inputs.py", "jit.py"))
+
+
+def _sources_digest() -> str:
+    h = hashlib.sha256()
+    for f in KERNEL_FILES:
+        h.update(Path(f).read_bytes())
+    return h.hexdigest()
+
+
+_DIGEST = _sources_digest()
+
+
+class _KernelStamp:
+    """numba's cache checks only the defining file's time stamp, but the kernel inlines functions of
+    the other kernel files: a change to ``physics.py`` alone would load a stale compiled loop. The
+    stamp of benchkit's kernel functions also holds a digest of every kernel file."""
+
+    def get_source_stamp(self):
+        return (super().get_source_stamp(), _DIGEST)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if os.path.abspath(py_file) not in KERNEL_FILES:
+            return None
+        return super().from_function(py_func, py_file)
+
+
+class _UserProvided(_KernelStamp, caching.UserProvidedCacheLocator):
+    pass
+
+
+class _InTree(_KernelStamp, caching.InTreeCacheLocator):
+    pass
+
+
+class _UserWide(_KernelStamp, caching.UserWideCacheLocator):
+    pass
+
+
+if not any(issubclass(c, _KernelStamp) for c in caching.CacheImpl._locator_classes):
+    caching.CacheImpl._locator_classes[:0] = [_UserProvided, _InTree, _UserWide]
 
 _state = threading.local()
 
