@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: pipeline test install sample drums reduce maps clean-processed
+.PHONY: pipeline test lint docs install sample drums reduce maps clean-processed
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -34,6 +34,11 @@ pipeline: sample drums
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# lint (ruff) and type checks (mypy) on src/, configured in pyproject.toml; .ci/run runs this first
+lint: $(STAMP)
+	$(BIN)/ruff check src
+	$(BIN)/mypy
 
 clean-processed:
 	rm -rf processed/*/

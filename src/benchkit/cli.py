@@ -1,13 +1,16 @@
 """The ``benchkit`` command line: parse, call the stage, print.
 
-Conventions: results go to stdout as one JSON object with ``--json``; everything meant for
-people (tables, progress, warnings) goes to stderr. Bad input exits with status 1 and a
-message naming the file and the problem; usage errors exit with status 2.
+Conventions (:mod:`benchkit.cli_output`): the result (tables, the figures) goes to stdout, or
+with ``--json`` exactly one JSON object does (the text then goes to stderr); progress and notes
+go to stderr. Exit status: 0 done; 1 bad input (a message naming the file and the problem) or
+something could not be produced; 2 usage error (unknown option or choice, a path argument that
+does not exist); 3 ``pipeline`` locked.
 """
 
 from __future__ import annotations
 
 import sys
+from enum import StrEnum
 from pathlib import Path
 from typing import Optional
 
@@ -17,13 +20,28 @@ from benchkit import __version__
 from benchkit.cli_output import emit_json as _emit_json
 from benchkit.cli_output import err as _err
 from benchkit.cli_output import fail as _fail
+from benchkit.cli_output import require_path
 from benchkit.diagnose.cli import register as register_diagnose
 from benchkit.fleet.cli import register as register_fleet
-from benchkit.io.errors import InputError
 from benchkit.maps.cli import register as register_maps
 from benchkit.pipeline.cli import register as register_pipeline
 from benchkit.sim.cli import register as register_sim
 from benchkit.sweep.cli import register as register_sweep
+
+
+class Truth(StrEnum):
+    """``sample --truth``: the keys of ``benchkit.virtual.truth.TRUTHS`` (a test holds them equal)."""
+
+    PAPER = "paper"
+    SUBARU = "subaru"
+
+
+class LogFormat(StrEnum):
+    """``sample --format``: the run-log formats the virtual rig writes."""
+
+    CSV = "csv"
+    PARQUET = "parquet"
+
 
 app = typer.Typer(
     add_completion=False,
@@ -34,7 +52,7 @@ app = typer.Typer(
 
 
 @app.callback(invoke_without_command=True)
-def _main(version: bool = typer.Option(False, "--version", help="Print the version and exit.")) -> None:
+def _main(version: bool = typer.Option(False, "--version", help="Print benchkit's version and exit.")) -> None:
     if version:
         typer.echo(__version__)
         raise typer.Exit(0)
@@ -44,10 +62,10 @@ def _main(version: bool = typer.Option(False, "--version", help="Print the versi
 def sample(
     out: Path = typer.Option(Path("raw"), "--out", help="Folder to write the campaign folder into."),
     name: Optional[str] = typer.Option(None, "--name", help="Campaign folder name (default: from the truth)."),
-    truth: str = typer.Option("paper", "--truth", help="Truth model: 'paper' (physical, paper-like) or 'subaru' (measured Subaru ECVT map)."),
+    truth: Truth = typer.Option("paper", "--truth", help="Truth model: paper (physical, paper-like) or subaru (measured Subaru ECVT map)."),
     seed: int = typer.Option(20190101, "--seed", help="Random seed; the same seed writes the same files."),
     scale: int = typer.Option(1, "--scale", min=1, help="Repeat the test matrix this many times (campaign size x scale), for benchmarks."),
-    fmt: str = typer.Option("csv", "--format", help="Run-log format: csv or parquet."),
+    fmt: LogFormat = typer.Option("csv", "--format", help="Run-log format."),
     force: bool = typer.Option(False, "--force", help="Replace an existing campaign folder of the same name."),
     if_missing: bool = typer.Option(False, "--if-missing", help="Do nothing (exit 0) when the campaign folder already exists."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
@@ -56,7 +74,7 @@ def sample(
     from benchkit.virtual.rig import RigConfig, write_campaign
 
     try:
-        cfg = RigConfig.for_truth(truth, seed=seed, scale=scale, file_format=fmt)
+        cfg = RigConfig.for_truth(truth.value, seed=seed, scale=scale, file_format=fmt.value)
     except ValueError as exc:
         _fail(exc, 2)
     folder = out / (name or cfg.campaign)
@@ -129,8 +147,7 @@ def reduce(
     from benchkit.reduce.campaign import ReduceSettings, reduce_tree
     from benchkit.reduce.report import summary_text
 
-    if not raw.exists():
-        _fail(InputError(raw, "no such file or folder"), 1)
+    require_path(raw)
     settings = ReduceSettings(workers=workers, progress=sys.stderr.isatty())
     results = reduce_tree(raw, out, settings)
     for r in results:

@@ -83,7 +83,7 @@ def test_ratio_gives_the_figure6_view(runner, built):
 @pytest.mark.parametrize("args, needle", [
     (["--speed", "1800"], "bands: 1000, 1500, 2000, 2500, 3000"),
     (["--speed", "2000", "--ratio", "0.8"], "ratios: 0.378, 0.7, 1.05, 1.5, 2.631"),
-    (["--speed", "2000", "--version", "v0009"], "versions: v0001"),
+    (["--speed", "2000", "--map-version", "v0009"], "versions: v0001"),
     (["--speed", "2000", "--campaign", "nope"], "campaigns with one: synthetic"),
 ])
 def test_bad_requests_list_what_exists(runner, built, args, needle):
@@ -111,4 +111,4 @@ def test_export_vtlm_and_csv(runner, built, tmp_path):
     assert res.exit_code == 0 and (tmp_path / "c" / "synthetic_v0001.csv").is_file()
     res = runner.invoke(app, ["maps", "export", "--processed", str(built), "--format", "xls",
                               "--out", str(tmp_path)])
-    assert res.exit_code == 1 and "formats: vtlm, csv" in res.stderr
+    assert res.exit_code == 2 and "'xls' is not one of" in " ".join(res.stderr.replace("│", " ").split())  # a usage error

@@ -54,7 +54,7 @@ def test_forecast_bad_input_is_a_message(processed, tmp_path):
     r = runner.invoke(app, ["forecast", "nedc", "--processed", str(tmp_path / "none")])
     assert r.exit_code == 1 and "no campaign has a map" in r.stderr
     r = runner.invoke(app, ["forecast", "nedc", "--mode", "robot", "--processed", str(processed)])
-    assert r.exit_code == 1 and "unknown driver mode" in r.stderr
+    assert r.exit_code == 2 and "'robot' is not one of" in " ".join(r.stderr.replace("│", " ").split())  # usage error
 
 
 def test_variogram_command(processed, tmp_path):

@@ -7,7 +7,8 @@ from typing import Optional
 
 import typer
 
-from benchkit.cli_output import emit_json, err, fail
+from benchkit.cli_output import emit_json, err, fail, require_path
+from benchkit.cli_output import result as show_result
 from benchkit.io.errors import InputError
 
 
@@ -31,6 +32,7 @@ def diagnose_cmd(
     from benchkit.maps.artefact import find_default_artefact
     from benchkit.maps.lookup import MapLookup
 
+    require_path(folder, "drum folder")
     try:
         art = find_default_artefact(processed, campaign, version)
         dg = diagnose(folder, MapLookup(art.maps, "piecewise").torque_loss_nm,
@@ -60,21 +62,23 @@ def diagnose_cmd(
     atomic_write_parquet(dest / "samples.parquet", dg.samples)
     err(f"{folder}: {len(dg.conditions)} tests ({sum(c['held_out'] for c in dg.conditions)} held out), map "
         f"{art.maps.campaign} {art.version}")
-    err(f"{'condition':<10} {'mode':<7} {'measured':>9} {'baseline':>9} {'extended':>9}  held out")
+    lines = [f"{'condition':<10} {'mode':<7} {'measured':>9} {'baseline':>9} {'extended':>9}  held out"]
     for c in dg.conditions:
-        err(f"{c['condition']:<10} {c['mode']:<7} {c['measured_l_per_100km']:>9.3f} {c['forecast_l_per_100km']:>9.3f} "
+        lines.append(f"{c['condition']:<10} {c['mode']:<7} {c['measured_l_per_100km']:>9.3f} {c['forecast_l_per_100km']:>9.3f} "
             f"{c['extended_l_per_100km']:>9.3f}  {'yes' if c['held_out'] else ''}")
-    err("fuel error on the training tests, by cause [% of fuel]: "
+    lines.append("fuel error on the training tests, by cause [% of fuel]: "
         + ", ".join(f"{k} {v:+.2f}" for k, v in dg.attribution_pct.items()))
     for t in dg.tests:
         sel = ("" if t.selected else "not selected") if t.eligible else f"not eligible (within-test p = {t.p_within:.2g})"
-        err(f"  {t.cause:<20} Holm p = {t.p_holm:<9.2g} share {t.share_pct:+6.2f} % (per test {t.share_abs_pct:5.2f} %)  "
+        lines.append(f"  {t.cause:<20} Holm p = {t.p_holm:<9.2g} share {t.share_pct:+6.2f} % (per test {t.share_abs_pct:5.2f} %)  "
             f"{'significant' if t.significant else ''} {'material' if t.material else ''} {sel}")
-    err(f"cause: {dg.cause}" + (f" (then {', '.join(dg.causes_ranked[1:])})" if len(dg.causes_ranked) > 1 else ""))
-    err(f"evidence: {dg.evidence}")
+    lines.append(f"cause: {dg.cause}" + (f" (then {', '.join(dg.causes_ranked[1:])})" if len(dg.causes_ranked) > 1 else ""))
+    lines.append(f"evidence: {dg.evidence}")
     if dg.extension:
-        err(f"extension: {dg.extension}")
-    err(f"held-out max |error|: baseline {dg.baseline_max_abs_error_pct:.2f} %, extended {dg.extended_max_abs_error_pct:.2f} %")
+        lines.append(f"extension: {dg.extension}")
+    lines.append(f"held-out max |error|: baseline {dg.baseline_max_abs_error_pct:.2f} %, "
+                 f"extended {dg.extended_max_abs_error_pct:.2f} %")
+    show_result("\n".join(lines), as_json)
     for e in dg.excluded:
         err(f"left out {e['file']}: {e['reason']}")
     err(f"wrote {dest}/diagnosis.json, samples.parquet, plots")

@@ -251,7 +251,7 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank", 
         tests.append({"cause": "cold_start", "evidence": "bag 1 error minus bag 3 error (same trace, hot), "
                       "mean per test vehicle, t-test over vehicles", "effect_pct": float(d.mean()),
                       "p": float(res.pvalue), "n": int(both.sum()), "groups": len(d)})
-    for attr, (col, what) in ATTRIBUTES.items():
+    for attr, (col, _what) in ATTRIBUTES.items():
         x = pd.to_numeric(t[col], errors="coerce").to_numpy(float) if col in t else np.full(len(t), np.nan)
         for target in ("ftp", "hwfet"):
             y = errors[f"x_{target}_err_pct"]

@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
-from benchkit.cli_output import emit_json, err, fail, progress_bar
+from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, BackendName, open_backend
+from benchkit.cli_output import emit_json, err, fail, progress_bar, require_path, result
 from benchkit.io.errors import InputError
+
+
+class AttributeTest(StrEnum):
+    """``--attribute-test``: the keys of ``benchkit.fleet.analysis.ATTRIBUTE_TESTS`` (a test holds them equal)."""
+
+    RANK = "rank"
+    OLS_CLUSTERED = "ols_clustered"
 
 
 def register(app: typer.Typer) -> None:
@@ -21,13 +29,17 @@ def fleet_cmd(
     processed: Path = typer.Option(Path("processed"), "--processed", help="Processed root with the map artefacts."),
     campaign: Optional[str] = typer.Option(None, "--campaign", help="Campaign whose CVT map is the generic map (default: paper-sample)."),
     version: str = typer.Option("latest", "--map-version", help="Map artefact version."),
-    backend: str = BACKEND,
+    backend: BackendName = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,
     folds: int = typer.Option(0, "--folds", min=0, help="Cross-validation folds grouped by test vehicle; 0: leave one test vehicle out."),
     out: Path = typer.Option(Path("processed/fleet"), "--out", help="Where results, the analysis and plots go."),
-    attribute_test: str = typer.Option("rank", "--attribute-test", help="How attributes are tested: rank (Spearman over test-vehicle means) or ols_clustered."),
-    model_from: Optional[Path] = typer.Option(None, "--model-from", help="analysis.json of an earlier run on another table: also forecast these cars with that fitted model, fitting nothing here."),
+    attribute_test: AttributeTest = typer.Option(
+        "rank", "--attribute-test",
+        help="How attributes are tested: rank (Spearman over test-vehicle means) or ols_clustered (OLS over cars)."),
+    model_from: Optional[Path] = typer.Option(
+        None, "--model-from", help="analysis.json of an earlier run on another table: also forecast these cars "
+                                   "with that fitted model, fitting nothing here."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object: a record per car and the summary."),
 ) -> None:
     """Forecast FTP-75 (per bag, EPA-weighted) and HWFET for every car; name what explains the errors."""
@@ -44,6 +56,9 @@ def fleet_cmd(
     from benchkit.maps.artefact import find_default_artefact
     from benchkit.maps.lookup import MapLookup
 
+    require_path(table, "file")
+    if model_from is not None:
+        require_path(model_from, "file")
     if folds == 1:
         fail(InputError(table, "--folds 1 leaves nothing to train on: give 0 (leave one test vehicle out) or >= 2"))
     try:
@@ -65,7 +80,7 @@ def fleet_cmd(
     merged = ft.rows.merge(res.drop(columns=["make", "model", "test_vehicle_id"]), on="row")
     ok = merged[merged["error"] == ""]
     try:
-        a = analyse(ok, k_folds=folds, attribute_test=attribute_test)
+        a = analyse(ok, k_folds=folds, attribute_test=attribute_test.value)
     except ValueError as exc:
         fail(InputError(table, str(exc)))
     frozen = None
@@ -88,24 +103,25 @@ def fleet_cmd(
                "plots": [str(p) for p in plots], **({"frozen": frozen} if frozen else {})}
     atomic_write_json(folder / "analysis.json", summary)
     s = a.summary
-    err(f"{s['cars']} cars scored ({len(s['left_out'])} left out as implausible for a conventional car, "
+    result(f"{s['cars']} cars scored ({len(s['left_out'])} left out as implausible for a conventional car, "
         f"{len(ft.refused)} rows refused, {len(failed)} failed); {s['test_vehicles']} test vehicles, cross-validated: "
-        f"{s['cv']}; in brackets: 90 % intervals over test vehicles (bootstrap)")
+        f"{s['cv']}; in brackets: 90 % intervals over test vehicles (bootstrap)", as_json)
     for model in ("baseline", "extended"):
         if f"{model}_ftp_median_abs_err_pct" in s:
-            err(f"  {model:8s}: {_errors_line(s, model)}")
-    err(f"  cause: {a.cause}" + (f" ({top['evidence']}: {top['effect_pct']:+.1f} %, Holm p = {top['p_holm']:.2g})" if top else ""))
+            result(f"  {model:8s}: {_errors_line(s, model)}", as_json)
+    result(f"  cause: {a.cause}" + (f" ({top['evidence']}: {top['effect_pct']:+.1f} %, Holm p = {top['p_holm']:.2g})"
+                                    if top else ""), as_json)
     for x in a.tests:
         if x["significant"] and x["cause"] != a.cause:
-            err(f"  also significant: {x['cause']}" + (f" ({x['target']})" if "target" in x else "")
-                + f": {x['effect_pct']:+.1f} % per SD, Holm p = {x['p_holm']:.2g}")
+            result(f"  also significant: {x['cause']}" + (f" ({x['target']})" if "target" in x else "")
+                   + f": {x['effect_pct']:+.1f} % per SD, Holm p = {x['p_holm']:.2g}", as_json)
     if a.extension:
-        err(f"  extended model: {a.extension}")
+        result(f"  extended model: {a.extension}", as_json)
         chosen = ", ".join(f"{k} in {v}" for k, v in s["extensions_chosen_in_folds"].items())
-        err(f"  chosen again on the training cars of each fold (nested): {chosen} of {s['folds']} folds")
+        result(f"  chosen again on the training cars of each fold (nested): {chosen} of {s['folds']} folds", as_json)
     if frozen and "frozen_ftp_median_abs_err_pct" in frozen:
-        err(f"  frozen model from {model_from} (fitted there, nothing fitted here; {frozen['description']}): "
-            f"{_errors_line(frozen, 'frozen')}")
+        result(f"  frozen model from {model_from} (fitted there, nothing fitted here; {frozen['description']}): "
+               f"{_errors_line(frozen, 'frozen')}", as_json)
     for x in s["left_out"]:
         err(f"  left out {x['test_vehicle_id']} ({x['make']} {x['model']}): {x['excluded_reason']}")
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")

@@ -125,7 +125,7 @@ def validate_table(path: Path, table: pa.Table, kind: str, sample_rate_hz: float
     data = numeric_channels(path, table, columns, needed)
     flags: list[str] = []
     nan = np.zeros(n, dtype=bool)
-    for name, arr in data.items():
+    for arr in data.values():
         nan |= ~np.isfinite(arr)
     if nan.any():
         share = nan.mean()

@@ -218,7 +218,8 @@ def resolve_version(directory: str | Path, version: str = "latest") -> str:
     """``latest``, ``v0003`` or ``3`` -> an existing version name; InputError listing them."""
     versions = list_versions(directory)
     if not versions:
-        raise InputError(directory, "no map artefact here (run `benchkit maps build` first)")
+        root = Path(directory).parent.parent  # <processed>/<campaign>/maps
+        raise InputError(directory, f"no map artefact here ({build_advice(root)})")
     if version == "latest":
         return versions[-1]
     name = f"v{int(version):04d}" if version.isdigit() else version
@@ -277,6 +278,21 @@ def load_lookup(directory: str | Path, method: str = "piecewise", *, version: st
     return MapLookup(read_artefact(directory, version).maps, method, bound=bound)
 
 
+def build_advice(processed: str | Path) -> str:
+    """What to run so that ``processed`` holds a map artefact: a command that works as printed
+    (``benchkit maps build`` only where there are points to build from)."""
+    from benchkit.maps.inputs import find_campaigns
+
+    root = Path(processed)
+    if not root.is_dir():
+        return (f"{root} does not exist; reduce a campaign into it, then build its map: "
+                f"benchkit reduce <campaign folder> --out {root} && benchkit maps build {root}")
+    if not find_campaigns(root):
+        return (f"no campaign has points in {root}; reduce a campaign into it, then build its map: "
+                f"benchkit reduce <campaign folder> --out {root} && benchkit maps build {root}")
+    return f"run `benchkit maps build {root}`"
+
+
 def find_artefact(processed: str | Path, campaign: str | None = None, version: str = "latest") -> "MapArtefact":
     """The artefact ``version`` of ``campaign`` under ``processed``; without ``campaign``, the only
     campaign that has one. A clear :class:`InputError` lists what exists otherwise."""
@@ -289,12 +305,12 @@ def find_artefact(processed: str | Path, campaign: str | None = None, version: s
             pts = find_campaigns(root)
             what = (f"campaigns with a map: {', '.join(with_maps)}; pick one with --campaign"
                     if with_maps else "no campaign has a map artefact; campaigns with points: "
-                    f"{', '.join(pts) or 'none'} (run `benchkit maps build {root}`)")
+                    f"{', '.join(pts) or 'none'} ({build_advice(root)})")
             raise InputError(root, what)
         campaign = with_maps[0]
     elif campaign not in with_maps:
         raise InputError(maps_dir(root, campaign), "no map artefact for this campaign; campaigns "
-                         f"with one: {', '.join(with_maps) or 'none'} (run `benchkit maps build {root}`)")
+                         f"with one: {', '.join(with_maps) or 'none'} ({build_advice(root)})")
     return read_artefact(maps_dir(root, campaign), version)
 
 

@@ -6,6 +6,7 @@ one JSON object goes to stdout; messages go to stderr. Bad input: a message, exi
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Optional
 
@@ -15,6 +16,8 @@ import typer
 from benchkit.cli_output import emit_json as _emit_json
 from benchkit.cli_output import err as _err
 from benchkit.cli_output import fail as _fail
+from benchkit.cli_output import require_path
+from benchkit.cli_output import result as _result
 from benchkit.io.errors import InputError
 from benchkit.maps.artefact import find_artefact
 
@@ -27,7 +30,36 @@ RATIO_MATCH_TOL = 0.005
 
 _Processed = typer.Option(PROCESSED_DEFAULT, "--processed", help="Processed root holding <campaign>/maps/.")
 _Campaign = typer.Option(None, "--campaign", help="Campaign id (default: the only one with a map).")
-_Version = typer.Option("latest", "--version", help="Artefact version: latest, v0002 or 2.")
+_Version = typer.Option("latest", "--map-version", help="Map artefact version: latest, v0002 or 2.")
+
+
+class TorqueAxis(StrEnum):
+    """``maps build --torque-axis``: the torque the map's grid is indexed by."""
+
+    CVT_INPUT = "cvt_input"
+    SET = "set"
+
+
+class ExportFormat(StrEnum):
+    """``maps export --format``."""
+
+    VTLM = "vtlm"
+    CSV = "csv"
+
+
+class LookupMethod(StrEnum):
+    """``--method``: the keys of ``benchkit.maps.lookup.LOOKUP_METHODS`` (a test holds them equal)."""
+
+    PIECEWISE = "piecewise"
+    INTERPOLATED = "interpolated"
+
+
+class Bound(StrEnum):
+    """``--bound``: the keys of ``benchkit.maps.lookup.BOUNDS``."""
+
+    MEAN = "mean"
+    LOWER = "lower"
+    UPPER = "upper"
 
 
 def _table(row_label: str, rows: np.ndarray, torques: np.ndarray, eta: np.ndarray) -> str:
@@ -75,12 +107,13 @@ def show(speed: float, ratio: Optional[float], campaign: Optional[str], version:
                                                      eta_ratio_index=r6)]
     except (InputError, ValueError, OSError) as exc:
         _fail(exc)
+    sel: tuple
     if ratio is None:  # Figure 5 view: ratio x torque at the band
         view, rows, sel = "ratio_torque", maps.ratios, np.s_[s, :, :]
     else:  # Figure 6 view: speed x torque at the ratio
         view, rows, sel = "speed_torque", maps.speeds_rpm, np.s_[:, r6, :]
     _err(f"campaign {maps.campaign}, map {art.version} ({art.manifest['content_sha256'][:12]})")
-    measured = ("none measured" if summ.measured_efficiency_min is None else
+    measured = ("none measured" if summ.measured_efficiency_min is None or summ.measured_efficiency_max is None else
                 f"{100 * summ.measured_efficiency_min:.1f} .. {100 * summ.measured_efficiency_max:.1f} %")
     _err(f"band {summ.speed_band_rpm:g} r/min: efficiency {100 * summ.efficiency_min:.1f} .. "
          f"{100 * summ.efficiency_max:.1f} % (points at their measured T_H,in: {measured}; "
@@ -106,7 +139,7 @@ def show(speed: float, ratio: Optional[float], campaign: Optional[str], version:
     else:
         label = "ratio" if ratio is None else "n_p [r/min]"
         title = (f"{maps.speeds_rpm[s]:g} r/min" if ratio is None else f"ratio {maps.ratios[r6]:g}")
-        typer.echo(f"{maps.campaign} {art.version}, {title}: " + _table(label, rows, maps.torques_nm,
+        _result(f"{maps.campaign} {art.version}, {title}: " + _table(label, rows, maps.torques_nm,
                                                                          maps.efficiency[sel]))
 
 
@@ -158,15 +191,16 @@ def build_cmd(
     processed_root: Path = typer.Argument(..., help="Processed root with <campaign>/points.parquet."),
     campaign: Optional[str] = typer.Option(None, "--campaign", help="Only this campaign."),
     raw: Optional[Path] = typer.Option(None, "--raw", help="Raw root: record a hash of <raw>/<campaign>/."),
-    torque_axis: str = typer.Option("cvt_input", "--torque-axis", help="cvt_input (default) or set."),
+    torque_axis: TorqueAxis = typer.Option("cvt_input", "--torque-axis", help="Measured CVT input torque or the set point."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
 ) -> None:
     """Build a map artefact version for every campaign (skipped when unchanged)."""
     from benchkit.maps.build import BuildSettings
     from benchkit.maps.stage import build_campaign, select_campaigns
 
+    require_path(processed_root, "folder")
     try:
-        settings = BuildSettings(torque_axis=torque_axis)
+        settings = BuildSettings(torque_axis=torque_axis.value)
         names = select_campaigns(processed_root, campaign)
     except (InputError, ValueError) as exc:
         _fail(exc)
@@ -193,9 +227,9 @@ def build_cmd(
 
 def export_cmd(
     out: Path = typer.Option(..., "--out", help="Folder to write into."),
-    fmt: str = typer.Option("vtlm", "--format", help="vtlm (one file per ratio) or csv."),
-    method: str = typer.Option("piecewise", "--method", help="Lookup method for the vtlm rows."),
-    bound: str = typer.Option("mean", "--bound", help="mean, lower or upper loss (vtlm)."),
+    fmt: ExportFormat = typer.Option("vtlm", "--format", help="vtlm (one file per ratio) or csv."),
+    method: LookupMethod = typer.Option("piecewise", "--method", help="Lookup method for the vtlm rows."),
+    bound: Bound = typer.Option("mean", "--bound", help="Torque-loss bound (vtlm)."),
     campaign: Optional[str] = _Campaign,
     version: str = _Version,
     processed: Path = _Processed,
@@ -207,7 +241,7 @@ def export_cmd(
     try:
         art = find_artefact(processed, campaign, version)
         if fmt == "vtlm":
-            paths = export_vtlm(art.maps, out, method=method, bound=bound,
+            paths = export_vtlm(art.maps, out, method=method.value, bound=bound.value,
                                 comment=f"artefact {art.version} content {art.manifest['content_sha256']}")
         elif fmt == "csv":
             paths = [export_csv(art.maps, out / f"{art.maps.campaign}_{art.version}.csv")]

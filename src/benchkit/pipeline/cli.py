@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
+from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, BackendName, open_backend
 from benchkit.cli_output import emit_json, err
 
 #: exit statuses
@@ -27,7 +27,7 @@ def pipeline_cmd(
     wait: bool = typer.Option(False, "--wait", help="Wait for another run's lock instead of exiting."),
     conditions: str = typer.Option("nedc:driver,hwfet:driver,const90:cruise", "--conditions",
                                    help="Forecast conditions, condition:mode separated by commas."),
-    backend: str = BACKEND,
+    backend: BackendName = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,
     as_json: bool = typer.Option(False, "--json", help="Print the run summary as one JSON object."),
@@ -43,7 +43,7 @@ def pipeline_cmd(
                 s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be, sweeps=sweeps)
     except LockedError as exc:
         err(f"error: {exc}")
-        raise typer.Exit(LOCKED)
+        raise typer.Exit(LOCKED) from None
     if s.did_nothing and not s.errors:
         err(f"nothing changed: {len(s.skipped)} campaign(s) up to date, {len(s.forecasts_skipped)} forecast(s), "
             f"{len(s.diagnoses_skipped)} diagnosis(es) and {len(s.sweeps_skipped)} sweep(s) current ({s.seconds:.1f} s)")

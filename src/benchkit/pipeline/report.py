@@ -110,5 +110,6 @@ def build_report(processed: str | Path) -> Path:
         for p in d.get("plots", []):
             if Path(p).is_file():
                 parts.append(_img(Path(p)))
-    doc = f"<!doctype html><html><head><meta charset='utf-8'><title>benchkit report</title><style>{CSS}</style></head><body>{''.join(parts)}</body></html>"
+    doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>benchkit report</title><style>{CSS}</style>"
+           f"</head><body>{''.join(parts)}</body></html>")
     return atomic_write_text(processed / "report" / "index.html", doc)

@@ -4,7 +4,8 @@ loss map cannot be compiled.
 
 The physics are those of :func:`benchkit.sim.loop.simulate`, step for step, energy audit
 included; ``tests/sim/test_batch.py`` checks that a batch reproduces single runs. What may
-vary per variant (:data:`BATCH_PARAMETERS`): test mass, final-drive ratio, the ratio range, the CVT loss map anywhere between the lower and upper bound maps
+vary per variant (:data:`BATCH_PARAMETERS`): test mass, final-drive ratio, the ratio range,
+the CVT loss map anywhere between the lower and upper bound maps
 (``loss_blend`` in [-1, 1]: -1 lower, 0 mean, +1 upper), a factor on the schedule's target
 input speed and a factor on the road-load coefficients. The schedule table itself is the base
 driveline's for every variant.

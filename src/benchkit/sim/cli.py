@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 import json
+from enum import StrEnum
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from benchkit.cli_output import emit_json, err, fail
+from benchkit.cli_output import emit_json, err, fail, result
 from benchkit.io.errors import InputError
+from benchkit.maps.cli import LookupMethod
+
+
+class DriverMode(StrEnum):
+    """``--mode``: the keys of ``benchkit.sim.driver.DRIVER_MODES`` (listed here so that ``--help``
+    imports no simulator; a test holds the two equal)."""
+
+    DRIVER = "driver"
+    CRUISE = "cruise"
 
 
 def register(app: typer.Typer) -> None:
@@ -19,14 +29,14 @@ def register(app: typer.Typer) -> None:
 
 def forecast_cmd(
     condition: str = typer.Argument("nedc", help="Cycle name (nedc, udc, eudc, hwfet, udds, ftp75, us06, wltc, const<v>) or a CSV."),
-    mode: str = typer.Option("driver", "--mode", help="Driver model: driver (human-like) or cruise (tight)."),
+    mode: DriverMode = typer.Option("driver", "--mode", help="Driver model: driver (human-like) or cruise (tight)."),
     preset: Optional[str] = typer.Option(None, "--preset", help="Vehicle preset (paper-car, the default)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="vehicle.json (data contract section 3) instead of a preset."),
     schedule: Optional[Path] = typer.Option(None, "--schedule", help="Ratio schedule CSV (vehicle_speed_kmh, throttle_pct, input_speed_rpm)."),
     processed: Path = typer.Option(Path("processed"), "--processed", help="Processed root with the map artefacts."),
     campaign: Optional[str] = typer.Option(None, "--campaign", help="Campaign whose map to use (default: paper-sample, else the only one)."),
     version: str = typer.Option("latest", "--map-version", help="Map artefact version."),
-    method: str = typer.Option("piecewise", "--method", help="Map lookup: piecewise (Eq. 45) or interpolated."),
+    method: LookupMethod = typer.Option("piecewise", "--method", help="Map lookup: piecewise (Eq. 45) or interpolated."),
     all_: bool = typer.Option(False, "--all", help="Every condition of the paper's Tables 4 and 5, against the drum tests."),
     calibrate: bool = typer.Option(True, "--calibrate/--no-calibrate", help="With --all: fit the one fuel-map factor on const90 cruise."),
     out: Path = typer.Option(Path("processed/forecasts"), "--out", help="Where the time series and plots go."),
@@ -42,24 +52,24 @@ def forecast_cmd(
     from benchkit.sim.forecast import forecast, paper_table, with_fuel_scale
 
     try:
-        get_driver(mode)
-        art, look = load_lookups(processed, campaign, version, method)
+        get_driver(mode.value)
+        art, look = load_lookups(processed, campaign, version, method.value)
         dl = build_driveline(preset, vehicle, look["mean"].torque_loss_nm, schedule)
     except (InputError, ValueError) as exc:
         fail(exc)
     if fuel_scale != 1.0:
         dl = with_fuel_scale(dl, fuel_scale)
     src = {"campaign": art.maps.campaign, "map_version": art.version, "map_content_sha256": art.manifest.get("content_sha256"),
-           "method": method, "vehicle": dl.name, "schedule": dl.schedule.source, "fuel_scale": fuel_scale}
+           "method": method.value, "vehicle": dl.name, "schedule": dl.schedule.source, "fuel_scale": fuel_scale}
     if all_:
         table = paper_table(dl, look["lower"].torque_loss_nm, look["upper"].torque_loss_nm,
                             calibrate_on=("const90", "cruise") if calibrate else None)
-        err(_table_text(table))
+        result(_table_text(table), as_json)
         if as_json:
             emit_json({**table, "source": src})
         return
     try:
-        f = forecast(dl, condition, mode, look["lower"].torque_loss_nm, look["upper"].torque_loss_nm)
+        f = forecast(dl, condition, mode.value, look["lower"].torque_loss_nm, look["upper"].torque_loss_nm)
     except (InputError, ValueError) as exc:
         fail(exc)
     r = f.result
@@ -72,13 +82,13 @@ def forecast_cmd(
         summary["plot"] = str(plot_series(r.series, f"{dl.name}: {condition} ({mode}), {r.l_per_100km:.2f} L/100 km",
                                           folder / "series.png"))
     atomic_write_json(folder / "forecast.json", summary)
-    err(f"{dl.name} on {condition} ({mode}), map {art.maps.campaign} {art.version} ({method}): "
-        f"{r.l_per_100km:.3f} L/100 km (bound maps: {f.l_per_100km_low:.3f} .. {f.l_per_100km_high:.3f})")
+    result(f"{dl.name} on {condition} ({mode}), map {art.maps.campaign} {art.version} ({method}): "
+           f"{r.l_per_100km:.3f} L/100 km (bound maps: {f.l_per_100km_low:.3f} .. {f.l_per_100km_high:.3f})", as_json)
     for name, v in r.phases.items():
-        err(f"  {name}: {v:.3f} L/100 km ({f.phases_low[name]:.3f} .. {f.phases_high[name]:.3f})")
+        result(f"  {name}: {v:.3f} L/100 km ({f.phases_low[name]:.3f} .. {f.phases_high[name]:.3f})", as_json)
     t = r.trace
-    err(f"  trace: max deviation {t['max_abs_deviation_kmh']:.2f} km/h, {t['seconds_outside_tolerance']:.1f} s outside "
-        f"+-2 km/h / +-1 s; energy audit closes to {100 * r.audit_residual:+.3f} %")
+    result(f"  trace: max deviation {t['max_abs_deviation_kmh']:.2f} km/h, {t['seconds_outside_tolerance']:.1f} s outside "
+        f"+-2 km/h / +-1 s; energy audit closes to {100 * r.audit_residual:+.3f} %", as_json)
     err(f"  wrote {folder}/series.parquet, forecast.json" + (", series.png" if plots else ""))
     if as_json:
         emit_json(summary)
@@ -122,7 +132,9 @@ def variogram_cmd(
     atomic_write_text(out, df.to_csv(index=False))
     err(f"wrote {out}: {len(dl.schedule.vehicle_speeds_kmh)} speeds x {len(dl.schedule.throttles_pct)} throttles "
         f"for {dl.name} with map {art.maps.campaign} {art.version}")
-    err(df.pivot(index="vehicle_speed_kmh", columns="throttle_pct", values="input_speed_rpm").iloc[::4].round(0).to_string())
+    result("target CVT input speed [r/min] by vehicle speed [km/h] (rows, every 4th) and throttle [%] (columns)\n"
+           + df.pivot(index="vehicle_speed_kmh", columns="throttle_pct", values="input_speed_rpm").iloc[::4].round(0)
+           .to_string(), as_json)
     if as_json:
         emit_json({"vehicle": dl.name, "campaign": art.maps.campaign, "map_version": art.version, "path": str(out),
                    "rows": json.loads(df.to_json(orient="records"))})

@@ -75,16 +75,31 @@ def _vehicle_files(vehicle: Path) -> list[Path]:
     return files
 
 
+def _with_key(exc: InputError, spec: SweepSpec, key: str, value: str) -> InputError:
+    """``exc`` with the spec key its path came from (relative paths resolve against the spec's folder)."""
+    note = (f"[{spec.source}: base.{key} = {value!r}, relative to the spec file's folder {spec.folder}/]"
+            if spec.source and not Path(value).is_absolute() else f"[{spec.source}: base.{key} = {value!r}]")
+    return InputError(exc.path, f"{exc.problem} {note}", row=exc.row, channel=exc.channel)
+
+
 def build_base(spec: SweepSpec) -> SweepBase:
     """The spec's base car with its map; :class:`InputError` for a missing car, map or schedule file."""
     from benchkit.maps.artefact import load_lookups
     from benchkit.sim.build import build_driveline
 
     b = spec.base
-    art, look = load_lookups(spec.resolve(b.processed), b.campaign, b.map_version, b.method)
+    try:
+        art, look = load_lookups(spec.resolve(b.processed), b.campaign, b.map_version, b.method)
+    except InputError as exc:
+        raise _with_key(exc, spec, "processed", b.processed) from None
     vehicle = spec.resolve(b.vehicle) if b.vehicle else None
     schedule_csv = spec.resolve(b.schedule) if b.schedule else None
-    dl = build_driveline(b.preset, vehicle, look["mean"].torque_loss_nm, schedule_csv)
+    try:
+        dl = build_driveline(b.preset, vehicle, look["mean"].torque_loss_nm, schedule_csv)
+    except InputError as exc:
+        on_schedule = schedule_csv is not None and Path(exc.path) == schedule_csv
+        key, value = ("schedule", b.schedule) if on_schedule else ("vehicle", b.vehicle)
+        raise (_with_key(exc, spec, key, value) if value else exc) from None
     parts = {"benchkit": __version__, "model_code": model_code_sha256(), "preset": b.preset, "method": b.method,
              "map_content_sha256": art.manifest["content_sha256"],
              "vehicle_files": [_file_sha(p) for p in _vehicle_files(vehicle)] if vehicle else [],

@@ -8,8 +8,8 @@ from typing import Optional
 
 import typer
 
-from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, open_backend
-from benchkit.cli_output import emit_json, err, fail, progress_bar
+from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, BackendName, open_backend
+from benchkit.cli_output import emit_json, err, fail, progress_bar, require_path, result
 from benchkit.io.errors import InputError
 
 
@@ -21,7 +21,7 @@ def sweep_cmd(
     spec_file: Path = typer.Argument(..., help="Sweep spec (.toml, .yaml): base car and map, parameters, cycles."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: sweeps/<spec name>)."),
     store: Optional[Path] = typer.Option(None, "--store", help="Result store to reuse and fill (default: <out>/store)."),
-    backend: str = BACKEND,
+    backend: BackendName = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write the plots."),
@@ -35,6 +35,7 @@ def sweep_cmd(
     from benchkit.sweep.store import ResultStore
     from benchkit.sweep.write import write_outputs
 
+    require_path(spec_file, "sweep spec file")
     try:
         spec = read_spec(spec_file)
         base = build_base(spec)
@@ -57,7 +58,7 @@ def sweep_cmd(
         f"{res.reused} reused, {res.failed} failed, {res.seconds:.1f} s")
     for b in manifest["best"]:
         params = ", ".join(f"{p}={b[p]}" for p in res.swept)
-        err(f"  best on {b['cycle']}: {b['l_per_100km']:.3f} L/100 km ({params})")
+        result(f"  best on {b['cycle']}: {b['l_per_100km']:.3f} L/100 km ({params})", as_json)
     for f in manifest["failures"][:5]:
         err(f"  variant {f['variant_id']} on {f['cycle']} failed: {f['error']}")
     err(f"  wrote {out}/results.parquet, summary.csv, best.csv, sweep.json" + (", plots/" if plots else ""))

@@ -103,7 +103,7 @@ def _chunk_size(spec: SweepSpec, n: int, workers: int) -> int:
 def make_tasks(spec: SweepSpec, base: SweepBase, todo: pd.DataFrame, workers: int) -> list[ChunkTask]:
     """Group the rows to compute by (cycle, engine scale, schedule), cut each group into chunks."""
     tasks = []
-    for (cycle, scale, sched), grp in todo.groupby(["cycle", "engine_scale", "schedule"], sort=False):
+    for (_cycle, scale, sched), grp in todo.groupby(["cycle", "engine_scale", "schedule"], sort=False):
         size = _chunk_size(spec, len(grp), workers)
         sched_arg = sched if "schedule" in grp["_params"].iloc[0] else None
         batch = [(r["variant_key"], {k: r[k] for k in BATCH_PARAMETERS}) for r in grp.to_dict("records")]

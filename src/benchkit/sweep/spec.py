@@ -21,11 +21,14 @@ Example (``examples/sweep-final-drive.toml``)::
     mass_kg = { min = 1500, max = 1900, num = 5 }
     map_bound = ["lower", "mean", "upper"]
 
-Relative paths are relative to the spec file.
+Relative paths (``base.processed``, ``base.vehicle``, ``base.schedule``, ``.csv`` values of the
+``schedule`` parameter, ``.csv`` cycles) resolve against the spec file's folder, not the working
+folder, so that a spec and its files move together (``docs/sweep.md``).
 """
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import Literal, Optional, Union
@@ -166,8 +169,10 @@ class SweepSpec(BaseModel):
         return Path(self.source).parent if self.source else Path(".")
 
     def resolve(self, path: str) -> Path:
+        """``path`` against the spec file's folder, normalised so that it reads (and works) from
+        the working folder as printed: ``specs/../processed`` -> ``processed``."""
         p = Path(path)
-        return p if p.is_absolute() else self.folder / p
+        return p if p.is_absolute() else Path(os.path.normpath(self.folder / p))
 
 
 def read_spec(path: str | Path) -> SweepSpec:
