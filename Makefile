@@ -40,5 +40,15 @@ lint: $(STAMP)
 	$(BIN)/ruff check src
 	$(BIN)/mypy
 
+DOCS_STAMP := $(VENV)/.docs-installed
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/pip install -q -c constraints.txt -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+# the docs site (mkdocs.yml over docs/, API page from the docstrings) into build/site/; warnings fail
+docs: $(DOCS_STAMP)
+	$(BIN)/mkdocs build --strict
+
 clean-processed:
 	rm -rf processed/*/

@@ -1,5 +1,5 @@
 """EPA-style fleet table: one row per test car (the columns of the US EPA Test Car List as in
-``shared/data/epa/epa_2022_cvt_calibration.csv``). Extra columns are kept; missing ones are a
+the bundled ``benchkit/data/epa/epa_2022_cvt_calibration.csv``). Extra columns are kept; missing ones are a
 clear error naming them; a row with a bad value is left out with the reason."""
 
 from __future__ import annotations

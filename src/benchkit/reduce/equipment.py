@@ -1,6 +1,6 @@
 """Rig equipment losses: input side (Section 3.1) and output side (Section 3.2, Eq. 37-38).
 
-Reading adopted (``shared/paper/NOTES.md``): the paper labels 2.8035 e^(7e-5 n) "lower" and
+Reading adopted (``docs/paper-readings.md``): the paper labels 2.8035 e^(7e-5 n) "lower" and
 1.4704 e^(5e-5 n) "upper", but the first is the *larger* loss at every speed. benchkit orders
 the two curves by value at each speed (``low`` = smaller loss, ``high`` = larger) and never
 trusts a label. A larger output-equipment loss gives a *smaller* CVT loss (Eq. 39), so the CVT

@@ -1,6 +1,6 @@
 """CVT loss and efficiency per run (Eq. 39-42) and per test point (statistics of repeats).
 
-Readings adopted from ``shared/paper/NOTES.md``:
+Readings adopted (``docs/paper-readings.md``):
 
 * Eq. 39/42: CVT output torque = T_dc + T_dc,loss (the output equipment sits between the CVT
   and the output sensor). Eq. 41 prints ``-``; it contradicts 39 and 42 and is not used.
@@ -27,7 +27,7 @@ def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: 
     """Add Eq. 39-42 columns to used ``cvt`` runs (window means in ``runs``)."""
     r = runs.copy()
     n_in, n_out = r["input_speed_rpm"].to_numpy(), r["output_speed_rpm"].to_numpy()
-    ratio = n_in / (n_out * i0)  # measured ratio, see NOTES (Eq. 42)
+    ratio = n_in / (n_out * i0)  # measured ratio, docs/paper-readings.md (Eq. 42)
     t_inc_loss = inp(n_in)
     t_h_in = r["input_torque_nm"].to_numpy() - t_inc_loss  # Eq. 40
     eq_speed = n_out if out.speed == "output" else n_in

@@ -13,7 +13,7 @@ from benchkit.sim.cycles import get_cycle
 from benchkit.sim.loop import SimResult, simulate
 from benchkit.sim.model import CvtLoss, Driveline
 
-#: drum tests and the paper's simulation (Tables 4 and 5, NOTES.md) [L/100 km]; condition,
+#: drum tests and the paper's simulation (Tables 4 and 5, docs/paper-readings.md) [L/100 km]; condition,
 #: mode, phase of the cycle run (UDC/EUDC are bags of the NEDC run), drum, paper's simulation
 PAPER_TABLE = [
     ("nedc", "driver", None, 7.18, 7.324),

@@ -2,7 +2,7 @@
 
 Given by the paper: curb mass 1581 kg + 100 kg on board (driver and passenger), 249 kW,
 5003 x 1830 x 1490 mm, CVT ratio range 0.378..2.631, TCC locked at 20 and unlocked at 15 km/h,
-road load Eq. 47 as read in NOTES.md: F = 144.2 + 0.0371 u² [N], u in km/h.
+road load Eq. 47 as read in docs/paper-readings.md: F = 144.2 + 0.0371 u² [N], u in km/h.
 
 Not given; benchkit's assumptions (each a named constant below):
 

@@ -25,7 +25,7 @@ class RoadLoad:
 
     @classmethod
     def from_paper_coefficients(cls, mass_kg: float, cd_a_m2: float) -> "RoadLoad":
-        """Eq. 26-28: f in percent (NOTES: W f(0) = 144.2 N), F_w = C_D A u² / 21.15."""
+        """Eq. 26-28: f in percent (docs/paper-readings.md: W f(0) = 144.2 N), F_w = C_D A u² / 21.15."""
         w = mass_kg * G
         return cls(f0_n=w * 0.8753 / 100.0, f1_n_per_kmh=w * 2e-16 / 100.0,
                    f2_n_per_kmh2=w * 4e-5 / 100.0 + cd_a_m2 / 21.15)

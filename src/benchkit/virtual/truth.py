@@ -2,7 +2,7 @@
 
 Each truth gives the *power* efficiency of the unit under test (CVT + intermediate gears +
 final drive), including belt slip, so its input-referred torque loss
-``T_in (1 - eta)`` is what Eq. 39 with the measured ratio recovers (see ``NOTES.md``).
+``T_in (1 - eta)`` is what Eq. 39 with the measured ratio recovers (``docs/paper-readings.md``).
 
 Registered truths:
 
