@@ -148,4 +148,4 @@ def test_command_writes_the_contract_json(tmp_path, paper_campaign):
     again = json.loads(runner.invoke(app, ["diagnose", str(tmp_path / "drum"), "--processed", str(root), "--json"]).stdout)
     assert again["extension_artefact"] == out["extension_artefact"]  # same content: no new version
     bad = runner.invoke(app, ["diagnose", str(tmp_path / "nothing"), "--processed", str(root)])
-    assert bad.exit_code == 1 and "Traceback" not in bad.output
+    assert bad.exit_code == 2 and "Traceback" not in bad.output  # a missing path argument: usage error

@@ -132,7 +132,7 @@ def test_missing_inputs_are_input_errors(tmp_path, processed_root):
         build_campaign(processed_root, CAMPAIGN)
     with pytest.raises(InputError, match="campaigns with one: synthetic"):
         select_campaigns(processed_root, "nope")
-    with pytest.raises(InputError, match="run `benchkit reduce` first"):
+    with pytest.raises(InputError, match=f"run `benchkit reduce <campaign folder> --out {tmp_path / 'empty'}` first"):
         select_campaigns(tmp_path / "empty")
 
 

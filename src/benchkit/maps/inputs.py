@@ -20,7 +20,8 @@ REQUIRED_REDUCTION_KEYS = ("raw_sha256", "settings_sha256")
 
 def read_points(path: str | Path) -> pd.DataFrame:
     """Read a reduced points table; :class:`InputError` when missing or unreadable."""
-    return read_parquet(path, "no points table (run `benchkit reduce` first)")
+    root = Path(path).parent.parent  # <processed>/<campaign>/points.parquet
+    return read_parquet(path, f"no points table (run `benchkit reduce <campaign folder> --out {root}` first)")
 
 
 def read_parquet(path: str | Path, if_missing: str = "no such file") -> pd.DataFrame:

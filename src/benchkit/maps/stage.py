@@ -92,7 +92,7 @@ def build_campaign(processed_root: str | Path, campaign: str, *, raw_root: str |
     expected = reduction.get("points_sha256")
     if expected and points_path.is_file() and hashlib.sha256(points_path.read_bytes()).hexdigest() != expected:
         raise InputError(points_path, "does not match the points_sha256 of reduction.json: an interrupted or "
-                                      "foreign reduction; run `benchkit reduce` again")
+                                      f"foreign reduction; run `benchkit reduce <campaign folder> --out {processed_root}` again")
     maps = build_maps(read_points(points_path), campaign=campaign, settings=settings,
                       source=str(points_path))
     raw_tree = None
@@ -119,5 +119,5 @@ def select_campaigns(processed_root: str | Path, campaign: str | None = None) ->
         return [campaign]
     if not found:
         raise InputError(processed_root, f"no campaign folder with a {POINTS_FILE} here "
-                                         "(run `benchkit reduce` first)")
+                                         f"(run `benchkit reduce <campaign folder> --out {processed_root}` first)")
     return found

@@ -196,7 +196,7 @@ def read_spec(path: str | Path) -> SweepSpec:
         try:
             import yaml
         except ImportError:
-            raise InputError(path, "YAML specs need PyYAML (pip install pyyaml); or write the spec as TOML") from None
+            raise InputError(path, "YAML specs need PyYAML: pip install 'benchkit[yaml]' (or write the spec as TOML)") from None
         try:
             raw = yaml.safe_load(text)
         except yaml.YAMLError as exc:
