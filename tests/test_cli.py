@@ -183,3 +183,12 @@ def test_commands_that_write_artefacts_report_on_stderr(tmp_path, small_master):
     assert r.exit_code == 0 and "points" in r.stderr and r.stdout == ""
     r = _invoke(["maps", "build", str(tmp_path / "p")])
     assert r.exit_code == 0 and "wrote" in r.stderr and r.stdout == ""
+
+
+def test_bad_input_exits_1_with_a_message(tmp_path):
+    """Input that exists but cannot be used: exit 1, the message on stderr, nothing on stdout."""
+    for cmd in (["variogram", "--processed", str(tmp_path)], ["forecast", "nedc", "--processed", str(tmp_path)],
+                ["maps", "--speed", "2000", "--processed", str(tmp_path)]):
+        r = _invoke(cmd)
+        assert r.exit_code == 1, (cmd, r.output)
+        assert "no campaign has a map" in r.stderr and r.stdout == "" and "Traceback" not in r.output

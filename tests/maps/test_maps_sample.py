@@ -1,6 +1,6 @@
 """End to end on the bundled sample campaign: virtual rig -> `benchkit reduce` -> `benchkit maps`.
 
-The paper's statements about its 2000 r/min map (NOTES.md) are plausibility targets for the
+The paper's statements about its 2000 r/min map (docs/paper-readings.md) are plausibility targets for the
 paper-like virtual CVT, not data: the bands below are deliberately loose.
 """
 
