@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: pipeline test install sample drums reduce maps clean-processed
+.PHONY: pipeline test lint docs install sample drums reduce maps clean-processed
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -34,6 +34,21 @@ pipeline: sample drums
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# lint (ruff) and type checks (mypy) on src/, configured in pyproject.toml; .ci/run runs this first
+lint: $(STAMP)
+	$(BIN)/ruff check src
+	$(BIN)/mypy
+
+DOCS_STAMP := $(VENV)/.docs-installed
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/pip install -q -c constraints.txt -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+# the docs site (mkdocs.yml over docs/, API page from the docstrings) into build/site/; warnings fail
+docs: $(DOCS_STAMP)
+	$(BIN)/mkdocs build --strict
 
 clean-processed:
 	rm -rf processed/*/
