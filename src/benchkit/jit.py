@@ -76,7 +76,7 @@ _state = threading.local()
 
 
 def _plain_now() -> bool:
-    return getattr(_state, "plain", False) or bool(numba.config.DISABLE_JIT)
+    return getattr(_state, "plain", False) or bool(getattr(numba.config, "DISABLE_JIT", False))
 
 
 def jit(fn=None, *, parallel: bool = False):
@@ -139,11 +139,13 @@ def plain(name: str = "benchkit.sim.kernel") -> ModuleType:
     """
     with _plain_lock:
         if not _plain_modules:
-            saved = {m: sys.modules.get(m) for m in KERNEL_MODULES}
+            saved: dict[str, ModuleType | None] = {m: sys.modules.get(m) for m in KERNEL_MODULES}
             _state.plain = True
             try:
                 for m in KERNEL_MODULES:
                     spec = importlib.util.find_spec(m)
+                    if spec is None or spec.loader is None:
+                        raise ImportError(f"cannot find the kernel module {m}")
                     mod = importlib.util.module_from_spec(spec)
                     sys.modules[m] = mod  # so the next module's imports bind the plain copy
                     spec.loader.exec_module(mod)
@@ -153,9 +155,9 @@ def plain(name: str = "benchkit.sim.kernel") -> ModuleType:
                 raise
             finally:
                 _state.plain = False
-                for m, mod in saved.items():
-                    if mod is None:
+                for m, old in saved.items():
+                    if old is None:
                         sys.modules.pop(m, None)
                     else:
-                        sys.modules[m] = mod
+                        sys.modules[m] = old
         return _plain_modules[name]

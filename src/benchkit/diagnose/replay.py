@@ -23,9 +23,9 @@ import numpy as np
 import pandas as pd
 
 from benchkit.io.drum import DrumLog
-from benchkit.sim.physics import RPM_TO_RADS
 from benchkit.sim.interp import bilinear_array
 from benchkit.sim.model import Driveline
+from benchkit.sim.physics import RPM_TO_RADS
 
 MIN_SPEED_KMH = 25.0
 MAX_ACCEL_MPS2 = 0.5

@@ -101,7 +101,7 @@ class VehicleSpec(BaseModel):
     engine: EngineSpec
     cvt_schedule: Optional[str] = None
     torque_converter: Optional[TorqueConverterSpec] = None
-    standstill: StandstillSpec = Field(default_factory=StandstillSpec)
+    standstill: StandstillSpec = Field(default_factory=lambda: StandstillSpec(mode="drive", drag_torque_nm=0.0))
 
     @model_validator(mode="after")
     def _ranges(self):

@@ -14,7 +14,8 @@ import numpy as np
 
 from benchkit.io.tables import read_engine_tables
 from benchkit.sim import physics
-from benchkit.sim.physics import RPM_TO_RADS
+from benchkit.sim.physics import RPM_TO_RADS  # noqa: F401 - re-exported for the engine's users
+
 #: lower heating value of gasoline [J/g], for the energy audit
 GASOLINE_LHV_J_PER_G = 43_000.0
 

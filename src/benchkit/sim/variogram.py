@@ -20,8 +20,8 @@ of the optimum whose alpha* is alpha (linear between optima, alpha* made non-dec
 In steady driving the loop closes on the optimum: the throttle that holds the speed is alpha*,
 at which the table asks for n*. At high load the optimum sits on the torque reserve, where one
 throttle serves a range of powers at rising speed: there the table keeps the first such optimum
-and rises linearly in throttle to the speed of the next, up to full-load power at 100 %. At closed throttle (overrun) the target is ``coast_speed_rpm``:
-above the fuel cut-off speed, so the overrun runs with fuel cut. The result is a
+and rises linearly in throttle to the speed of the next, up to full-load power at 100 %.
+At closed throttle (overrun) the target is ``coast_speed_rpm``: above the fuel cut-off speed, so the overrun runs with fuel cut. The result is a
 :class:`SpeedSchedule` over throttle, so a TCU table from a user (``cvt_schedule`` CSV,
 ``throttle_pct``) replaces it one for one.
 """
