@@ -81,3 +81,23 @@ def reduce_one(tmp_path):
         return reduce_campaign(folder, tmp_path / "processed", ReduceSettings(workers=1, **kw))
 
     return run
+
+
+# --- the simulator's fixtures. Every physics check runs both ways, as pvlib runs ``spa.py``: with
+# the kernel compiled by numba, and with the same source as plain Python (``implementation``).
+
+@pytest.fixture(scope="session")
+def sim_maps(paper_campaign, tmp_path_factory):
+    """The sample campaign's maps, reduced and built once for the simulator tests."""
+    import pandas as pd
+
+    from benchkit.maps import build_maps
+
+    res = reduce_campaign(paper_campaign, tmp_path_factory.mktemp("sim"), ReduceSettings(workers=1))
+    return build_maps(pd.read_parquet(f"{res.out_dir}/points.parquet"), campaign=res.campaign)
+
+
+@pytest.fixture(scope="module", params=("compiled", "python"))
+def implementation(request) -> str:
+    """``compiled`` and ``python``: each test that takes it runs once each way."""
+    return request.param
