@@ -1,4 +1,8 @@
-"""One bench run log (data contract section 1): CSV or Parquet -> validated channels.
+"""One bench run log (data contract section 1): CSV, Parquet, MDF4 or TDMS -> validated channels.
+
+The file's format is chosen by :mod:`benchkit.io.formats`; the campaign's channel map and units
+(:mod:`benchkit.io.channel_map`) put its channels under the contract's names and units
+(:mod:`benchkit.io.log_mapping`).
 
 Checks here are about the file, not the physics: schema, unit suffixes, numbers, monotonic
 time, sample rate, duration and NaN gaps. Steadiness and oil temperature are judged in
@@ -13,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.csv as pacsv
-import pyarrow.parquet as pq
 
+from benchkit.io.channel_map import DEFAULT_SOURCE, LogSource
 from benchkit.io.errors import InputError
+from benchkit.io.formats import choose_format
+from benchkit.io.log_mapping import contract_table
 
 #: channels each kind of run must have (contract section 1)
 CHANNELS_BY_KIND = {
@@ -33,9 +38,6 @@ SAMPLE_RATE_TOLERANCE = 0.02
 #: a run shorter than this share of the nominal duration is truncated
 MIN_DURATION_FRACTION = 0.95
 
-_CSV_READ = pacsv.ReadOptions(use_threads=False)
-_CSV_PARSE = pacsv.ParseOptions(newlines_in_values=False)
-
 
 @dataclass
 class RunLog:
@@ -48,10 +50,19 @@ class RunLog:
     flags: list[str] = field(default_factory=list)
 
 
-def read_table(path: Path) -> tuple[pa.Table, str]:
-    """Read a CSV or Parquet file once: its Arrow table and the SHA-256 of its bytes.
+def read_table(path: Path, source: LogSource | None = None, kind: str | None = None,
+               sample_rate_hz: float | None = None) -> tuple[pa.Table, str]:
+    """Read a run log once: its Arrow table and the SHA-256 of its bytes.
 
-    Raises a clear :class:`InputError` for a missing, unreadable, truncated or corrupt file.
+    Parameters
+    ----------
+    path : the file (.csv/.txt, .parquet, .mf4/.mdf, .tdms; chosen by content, then extension)
+    source : the campaign's channel map and CSV dialect (default: contract names, dialect detected)
+    kind : the run's kind; its channels are the ones taken from MDF4/TDMS files and mapped tables
+    sample_rate_hz : the campaign's rate [Hz], the grid of channels with their own time bases
+
+    Raises a clear :class:`InputError` for a missing, unreadable, truncated or corrupt file, a
+    missing mapped channel and a unit that is unknown or does not fit.
     """
     try:
         data = path.read_bytes()
@@ -60,18 +71,16 @@ def read_table(path: Path) -> tuple[pa.Table, str]:
     except OSError as exc:
         raise InputError(path, f"cannot read the file: {exc.strerror}") from None
     digest = hashlib.sha256(data).hexdigest()
-    suffix = path.suffix.lower()
-    buf = pa.BufferReader(data)
-    try:
-        if suffix == ".parquet":
-            return pq.read_table(buf), digest
-        if suffix in (".csv", ".txt"):
-            return pacsv.read_csv(buf, read_options=_CSV_READ, parse_options=_CSV_PARSE), digest
-    except (pa.ArrowException, OSError, UnicodeDecodeError) as exc:
-        msg = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        what = "Parquet" if suffix == ".parquet" else "CSV"
-        raise InputError(path, f"unreadable {what} file (truncated or corrupt?): {msg}") from None
-    raise InputError(path, f"unsupported file type '{suffix}': expected .csv or .parquet")
+    source = source or DEFAULT_SOURCE
+    fmt = choose_format(path, data)
+    raw = fmt.read(path, data, source)
+    if isinstance(raw, pa.Table) and not source.mapped:
+        return raw, digest
+    if kind is None and not isinstance(raw, pa.Table):
+        raise InputError(path, f"{fmt.name} logs are read for bench runs (benchkit reduce) only; give this log "
+                               "as CSV or Parquet")
+    needed = CHANNELS_BY_KIND[kind] if kind is not None else None
+    return contract_table(path, raw, source, needed, sample_rate_hz, SAMPLE_RATE_TOLERANCE), digest
 
 
 _UNIT_WORDS = {"s": "s", "rpm": "r/min", "nm": "N·m", "c": "°C", "kmh": "km/h", "pct": "%", "lph": "L/h"}
@@ -156,18 +165,21 @@ def validate_table(path: Path, table: pa.Table, kind: str, sample_rate_hz: float
     return RunLog(path=path, channels=data, n_samples=n, duration_s=duration, flags=flags)
 
 
-def read_run_log(path: str | Path, kind: str, sample_rate_hz: float, duration_s: float = 10.0) -> RunLog:
+def read_run_log(path: str | Path, kind: str, sample_rate_hz: float, duration_s: float = 10.0,
+                 source: LogSource | None = None) -> RunLog:
     """Read and validate one run log.
 
     Parameters
     ----------
-    path : the run's file (.csv or .parquet)
+    path : the run's file (.csv, .parquet, .mf4, .tdms)
     kind : ``cvt``, ``input_equipment`` or ``output_equipment``
     sample_rate_hz : nominal logging rate [Hz]
     duration_s : nominal run length [s]
+    source : the campaign's channel map and CSV dialect (default: contract names)
     """
     path = Path(path)
-    return validate_table(path, read_table(path)[0], kind, sample_rate_hz, duration_s)
+    table = read_table(path, source, kind, sample_rate_hz)[0]
+    return validate_table(path, table, kind, sample_rate_hz, duration_s)
 
 
 def longest_run(mask: np.ndarray) -> int:

@@ -23,6 +23,7 @@ import pandas as pd
 from benchkit import __version__
 from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
 from benchkit.io.campaign_meta import CampaignMeta, read_campaign_meta
+from benchkit.io.channel_map import log_source
 from benchkit.io.errors import InputError
 from benchkit.io.run_index import read_run_index
 from benchkit.reduce.equipment import (
@@ -189,6 +190,7 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     try:
         meta = read_campaign_meta(folder)
         res.campaign = meta.campaign
+        source = log_source(meta.model_extra, folder / "campaign.json")
         index = read_run_index(folder)
     except InputError as exc:
         res.error = str(exc)
@@ -205,7 +207,7 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
             res.warnings.append(f"{len(unlisted)} file(s) under runs/ are not listed in runs.csv and were not read: "
                                 + ", ".join(unlisted[:5]) + (" ..." if len(unlisted) > 5 else ""))
     jobs = [RunJob(str(folder), f, k, meta.sample_rate_hz, meta.run_duration_s, meta.oil_temp_setpoint_c,
-                   meta.oil_temp_tolerance_c, settings.steady) for f, k in zip(rows["file"], rows["kind"])]
+                   meta.oil_temp_tolerance_c, settings.steady, source) for f, k in zip(rows["file"], rows["kind"])]
     summ = _summaries(jobs, settings.workers, settings.progress, meta.campaign)
     runs = rows.reset_index(drop=True).rename(columns={"ratio": "ratio_nominal", "input_speed_rpm": "input_speed_set_rpm",
                                                        "input_torque_nm": "input_torque_set_nm",

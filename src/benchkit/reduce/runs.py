@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchkit.io.channel_map import LogSource
 from benchkit.io.errors import InputError
 from benchkit.io.run_log import CHANNELS_BY_KIND, read_table, validate_table
 from benchkit.reduce.steady import SteadyRule, settle_index, steadiness_problem
@@ -27,6 +28,7 @@ class RunJob:
     oil_setpoint_c: float
     oil_tolerance_c: float
     rule: SteadyRule
+    source: LogSource | None = None  # channel map and CSV dialect of campaign.json
 
 
 #: fields of a run summary, in the order :func:`summarise_run` returns them
@@ -41,7 +43,7 @@ def summarise_run(job: RunJob) -> tuple:
     path = Path(job.folder) / job.file
     row: dict = {"file": job.file, "status": "used", "reason": "", "flags": "", "sha256": ""}
     try:
-        table, row["sha256"] = read_table(path)
+        table, row["sha256"] = read_table(path, job.source, job.kind, job.sample_rate_hz)
         log = validate_table(path, table, job.kind, job.sample_rate_hz, job.duration_s)
         row.update(_window_stats(log.channels, job, log.flags))
         row["n_samples"] = log.n_samples

@@ -16,13 +16,11 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.csv as pacsv
-import pyarrow.parquet as pq
 
 from benchkit import __version__
 from benchkit.io.atomic import staged_folder
 from benchkit.virtual.equipment import RigEquipment
+from benchkit.virtual.rig_formats import RIG_FORMATS
 from benchkit.virtual.signals import SensorNoise, approach, noisy, time_axis
 from benchkit.virtual.truth import get_truth
 
@@ -67,8 +65,8 @@ class RigConfig:
     @classmethod
     def for_truth(cls, truth: str, *, seed: int = 20190101, scale: int = 1, file_format: str = "csv") -> "RigConfig":
         """The standard campaign of a truth option, ``scale`` times the repeats."""
-        if file_format not in ("csv", "parquet"):
-            raise ValueError(f"unknown format '{file_format}'; choose csv or parquet")
+        if file_format not in RIG_FORMATS:
+            raise ValueError(f"unknown format '{file_format}'; choose {', '.join(RIG_FORMATS)}")
         if truth == "paper":
             cfg = cls()
         elif truth == "subaru":
@@ -87,7 +85,8 @@ class RigConfig:
 
 
 def _campaign_json(cfg: RigConfig) -> dict:
-    return {
+    fmt = RIG_FORMATS[cfg.file_format]
+    meta = {
         "campaign": cfg.campaign,
         "transmission": cfg.transmission,
         "final_drive_ratio": cfg.final_drive_ratio,
@@ -103,14 +102,12 @@ def _campaign_json(cfg: RigConfig) -> dict:
         },
         "generator": {"benchkit_version": __version__, "virtual_rig_truth": cfg.truth, "seed": cfg.seed},
     }
-
-
-def _write_log(path: Path, columns: dict[str, np.ndarray], file_format: str) -> None:
-    table = pa.table(columns)
-    if file_format == "parquet":
-        pq.write_table(table, path)
-    else:
-        pacsv.write_csv(table, path)
+    # benchkit extensions: where rig-style files keep the contract's channels, and their CSV dialect
+    if fmt.channel_map:
+        meta["channel_map"] = fmt.channel_map
+    if fmt.csv:
+        meta["csv"] = fmt.csv
+    return meta
 
 
 class _Writer:
@@ -122,15 +119,15 @@ class _Writer:
         self.t = time_axis(cfg.duration_s, cfg.sample_rate_hz)
         self.index: list[dict] = []
         self.truth_rows: list[dict] = []
-        self.ext = "parquet" if cfg.file_format == "parquet" else "csv"
+        self.format = RIG_FORMATS[cfg.file_format]
 
     def _settle(self) -> float:
         lo, hi = self.cfg.settle_s
         return float(self.rng.uniform(lo, hi))
 
     def _emit(self, name: str, columns: dict[str, np.ndarray], index_row: dict, truth_row: dict) -> None:
-        rel = f"runs/{name}.{self.ext}"
-        _write_log(self.folder / rel, columns, self.cfg.file_format)
+        rel = f"runs/{name}.{self.format.extension}"
+        self.format.write(self.folder / rel, columns)
         self.index.append({"file": rel, **index_row})
         self.truth_rows.append({"file": rel, **truth_row})
 

@@ -1,0 +1,53 @@
+"""What a log-format reader returns, and the registry entry that names a format."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Protocol, Union
+
+import numpy as np
+import pyarrow as pa
+
+
+@dataclass
+class Series:
+    """One channel with its own time stamps, as the file holds it."""
+
+    time_s: np.ndarray  # [s]
+    values: np.ndarray
+    unit: str | None  # the file's unit string; None where it states none
+
+
+class TimedLog(Protocol):
+    """A file whose channels carry their own time bases (MDF4 channel groups, TDMS waveforms)."""
+
+    def names(self) -> list[str]:
+        """Every channel name in the file, for messages."""
+
+    def get(self, name: str, group: str | None) -> Series | None:
+        """The channel ``name`` (in ``group`` where given); None when absent. Raises
+        :class:`~benchkit.io.errors.InputError` for an absent group or an ambiguous name."""
+
+
+#: a reader's result: a table whose columns share one time column, or a TimedLog
+RawLog = Union[pa.Table, TimedLog]
+
+
+@dataclass(frozen=True)
+class LogFormat:
+    """A run-log format: how to recognise it and how to read it.
+
+    ``signature``: the bytes every file of the format starts with (None for text formats,
+    which are chosen by extension). ``read(path, data, source)`` gets the file's bytes and the
+    campaign's :class:`~benchkit.io.channel_map.LogSource`.
+    """
+
+    name: str
+    extensions: tuple[str, ...]
+    signature: bytes | None
+    read: Callable[[Path, bytes, object], RawLog]
+
+
+def first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]

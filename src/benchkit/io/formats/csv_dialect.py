@@ -1,0 +1,96 @@
+"""CSV run logs in any of the usual dialects: delimiter ``,`` ``;`` or tab, decimal mark ``.`` or ``,``.
+
+The dialect is taken from ``campaign.json``'s ``csv`` key where set, else detected per file:
+the delimiter is the one of ``;``, tab, ``,`` that occurs most in the header line (``,`` on a
+tie); the decimal mark is ``,`` when the first data rows hold numbers like ``12,5`` and no
+numbers like ``12.5``, else ``.``. A set dialect the file contradicts (a ``;`` delimiter the
+header lacks, a decimal mark the numbers do not use) is an error naming the file, not a guess.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.csv as pacsv
+
+from benchkit.io.errors import InputError
+from benchkit.io.formats.base import LogFormat, first_line
+
+_READ = pacsv.ReadOptions(use_threads=False)
+#: rows looked at to detect the decimal mark
+SNIFF_ROWS = 20
+_COMMA_NUMBER = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?")
+_POINT_NUMBER = re.compile(r"[+-]?\d*\.\d+(?:[eE][+-]?\d+)?")
+_HEAD_BYTES = 16384
+_WORDS = {",": "comma", ";": "semicolon", "\t": "tab"}
+
+
+def detect_delimiter(header: str) -> str:
+    """The delimiter of a header line: the most frequent of ``;``, tab and ``,`` (``,`` on a tie)."""
+    n = {d: header.count(d) for d in (";", "\t", ",")}
+    if n[";"] > max(n[","], n["\t"]):
+        return ";"
+    if n["\t"] > n[","]:
+        return "\t"
+    return ","
+
+
+def decimal_evidence(lines: list[str], delimiter: str) -> tuple[str | None, int, str]:
+    """The decimal mark the data rows use: ``(mark, data row, example)``; mark None when the rows
+    show none (integers only) or both."""
+    comma = point = None
+    for k, line in enumerate(lines[:SNIFF_ROWS], start=1):
+        for tok in line.split(delimiter):
+            tok = tok.strip().strip('"')
+            if comma is None and delimiter != "," and _COMMA_NUMBER.fullmatch(tok):
+                comma = (k, tok)
+            elif point is None and _POINT_NUMBER.fullmatch(tok):
+                point = (k, tok)
+    if comma and not point:
+        return ",", *comma
+    if point and not comma:
+        return ".", *point
+    return None, 0, ""
+
+
+def dialect_of(path: Path, data: bytes, csv) -> tuple[str, str]:
+    """``(delimiter, decimal mark)`` of a CSV file, from ``csv`` (a CsvDialect) or detected."""
+    head = data[:_HEAD_BYTES].decode("utf-8", errors="replace").lstrip("\ufeff")
+    lines = head.splitlines()
+    if len(data) > _HEAD_BYTES and len(lines) > 1:
+        lines = lines[:-1]  # the last line of a cut head may be partial
+    header = lines[0] if lines else ""
+    detected = detect_delimiter(header)
+    delimiter = detected if csv.delimiter == "auto" else csv.delimiter
+    if delimiter not in header and detected != delimiter:
+        raise InputError(path, f"delimiter: campaign.json's csv.delimiter is '{_WORDS[delimiter]}' but the header "
+                               f"line has none; it looks {_WORDS[detected]}-separated")
+    mark, row, example = decimal_evidence(lines[1:], delimiter)
+    if csv.decimal_mark == "auto":
+        return delimiter, mark or "."
+    if mark is not None and mark != csv.decimal_mark:
+        raise InputError(path, f"decimal mark: campaign.json's csv.decimal_mark is '{csv.decimal_mark}' but the "
+                               f"numbers are written with '{mark}' (e.g. '{example}')", row=row)
+    return delimiter, csv.decimal_mark
+
+
+def read_csv(path: Path, data: bytes, source) -> pa.Table:
+    from benchkit.io.channel_map import DEFAULT_SOURCE
+
+    csv = (source or DEFAULT_SOURCE).csv
+    delimiter, mark = dialect_of(path, data, csv)
+    buf = pa.BufferReader(data)
+    try:
+        if delimiter == "," and mark == ".":
+            return pacsv.read_csv(buf, read_options=_READ, parse_options=pacsv.ParseOptions(newlines_in_values=False))
+        return pacsv.read_csv(buf, read_options=_READ,
+                              parse_options=pacsv.ParseOptions(delimiter=delimiter, newlines_in_values=False),
+                              convert_options=pacsv.ConvertOptions(decimal_point=mark))
+    except (pa.ArrowException, OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"unreadable CSV file ({_WORDS[delimiter]}-separated, decimal mark '{mark}'; "
+                               f"truncated or corrupt?): {first_line(exc)}") from None
+
+
+FORMAT = LogFormat("CSV", (".csv", ".txt"), None, read_csv)

@@ -1,0 +1,76 @@
+"""ASAM MDF4 (and MDF3) run logs, read with asammdf.
+
+Each channel comes with its channel group's master (time) channel and the unit the file states.
+A channel is found by name; where the name occurs in several channel groups, ``group`` in the
+channel map picks the group by its acquisition name (or comment).
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from benchkit.io.errors import InputError
+from benchkit.io.formats.base import LogFormat, Series, first_line
+
+SIGNATURE = b"MDF     "
+
+
+class MdfLog:
+    """A read MDF file (see :class:`~benchkit.io.formats.base.TimedLog`)."""
+
+    def __init__(self, path: Path, mdf):
+        self.path = path
+        self.mdf = mdf
+
+    def names(self) -> list[str]:
+        masters = self.mdf.masters_db
+        return sorted(n for n, occ in self.mdf.channels_db.items() if any(masters.get(g) != c for g, c in occ))
+
+    def close(self) -> None:
+        self.mdf.close()
+
+    def _group_name(self, g: int) -> set[str]:
+        cg = self.mdf.groups[g].channel_group
+        return {str(x).strip() for x in (getattr(cg, "acq_name", ""), getattr(cg, "comment", "")) if x}
+
+    def get(self, name: str, group: str | None) -> Series | None:
+        occ = list(self.mdf.channels_db.get(name, ()))
+        if group is not None:
+            groups = [g for g in range(len(self.mdf.groups)) if group in self._group_name(g)]
+            if not groups:
+                found = sorted({n for g in range(len(self.mdf.groups)) for n in self._group_name(g)})
+                raise InputError(self.path, f"channel group '{group}' (channel_map in campaign.json) is not in "
+                                            f"the file; channel groups: {found or 'none named'}", channel=name)
+            occ = [(g, c) for g, c in occ if g in groups]
+        if not occ:
+            return None
+        if len(occ) > 1:
+            raise InputError(self.path, f"channel '{name}' is in {len(occ)} channel groups; name the group with "
+                                        "\"group\" in campaign.json's channel_map", channel=name)
+        g, c = occ[0]
+        try:
+            sig = self.mdf.get(name, group=g, index=c)
+        except Exception as exc:  # asammdf raises many types for damaged data blocks
+            raise InputError(self.path, f"unreadable MDF channel (truncated or corrupt?): {first_line(exc)}",
+                             channel=name) from None
+        values = np.asarray(sig.samples)
+        if values.dtype.kind not in "fiub":
+            raise InputError(self.path, f"channel holds {values.dtype} values, expected numbers", channel=name)
+        return Series(np.asarray(sig.timestamps, dtype=np.float64), values.astype(np.float64),
+                      (sig.unit or "").strip() or None)
+
+
+def read_mdf(path: Path, data: bytes, source) -> MdfLog:
+    from asammdf import MDF
+
+    try:
+        mdf = MDF(io.BytesIO(data))
+    except Exception as exc:  # asammdf raises many types (struct, value, MdfException) for a bad file
+        raise InputError(path, f"unreadable MDF file (truncated or corrupt?): {first_line(exc)}") from None
+    return MdfLog(path, mdf)
+
+
+FORMAT = LogFormat("MDF4", (".mf4", ".mdf"), SIGNATURE, read_mdf)
