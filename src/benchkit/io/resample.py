@@ -26,7 +26,7 @@ def check_time_base(path: Path, channel: str, t: np.ndarray, sample_rate_hz: flo
     """Raise :class:`InputError` naming ``channel`` if its time stamps are not a steady
     ``sample_rate_hz`` sequence (strictly increasing, median interval within ``tolerance``)."""
     if len(t) < 2:
-        return
+        raise InputError(path, f"only {len(t)} samples (truncated?)", channel=channel)
     dt = np.diff(t)
     if not (dt > 0).all():
         k = int(np.argmax(~(dt > 0))) + 2

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import logging
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Protocol, Union
@@ -51,3 +54,25 @@ class LogFormat:
 
 def first_line(exc: BaseException) -> str:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+@contextmanager
+def quiet_library(logger: str, module_prefix: str):
+    """Silence a reader library while it reads one file: its log records below ERROR, and the
+    exceptions its half-built objects raise from ``__del__`` after a failed read (the failure
+    itself reaches the user as an :class:`~benchkit.io.errors.InputError`)."""
+    log = logging.getLogger(logger)
+    level, hook = log.level, sys.unraisablehook
+
+    def unraisable(u):
+        if getattr(getattr(u, "object", None), "__module__", "").startswith(module_prefix):
+            return
+        hook(u)
+
+    log.setLevel(logging.CRITICAL)
+    sys.unraisablehook = unraisable
+    try:
+        yield
+    finally:
+        sys.unraisablehook = hook
+        log.setLevel(level)

@@ -7,13 +7,14 @@ channel map picks the group by its acquisition name (or comment).
 
 from __future__ import annotations
 
+import gc
 import io
 from pathlib import Path
 
 import numpy as np
 
 from benchkit.io.errors import InputError
-from benchkit.io.formats.base import LogFormat, Series, first_line
+from benchkit.io.formats.base import LogFormat, Series, first_line, quiet_library
 
 SIGNATURE = b"MDF     "
 
@@ -52,7 +53,8 @@ class MdfLog:
                                         "\"group\" in campaign.json's channel_map", channel=name)
         g, c = occ[0]
         try:
-            sig = self.mdf.get(name, group=g, index=c)
+            with quiet_library("asammdf", "asammdf"):
+                sig = self.mdf.get(name, group=g, index=c)
         except Exception as exc:  # asammdf raises many types for damaged data blocks
             raise InputError(self.path, f"unreadable MDF channel (truncated or corrupt?): {first_line(exc)}",
                              channel=name) from None
@@ -66,11 +68,14 @@ class MdfLog:
 def read_mdf(path: Path, data: bytes, source) -> MdfLog:
     from asammdf import MDF
 
-    try:
-        mdf = MDF(io.BytesIO(data))
-    except Exception as exc:  # asammdf raises many types (struct, value, MdfException) for a bad file
-        raise InputError(path, f"unreadable MDF file (truncated or corrupt?): {first_line(exc)}") from None
-    return MdfLog(path, mdf)
+    with quiet_library("asammdf", "asammdf"):
+        try:
+            return MdfLog(path, MDF(io.BytesIO(data)))
+        except Exception as exc:  # asammdf raises many types (struct, value, MdfException) for a bad file
+            problem = first_line(exc)
+            del exc
+        gc.collect()  # the half-built MDF object goes now, while its failing __del__ is silenced
+    raise InputError(path, f"unreadable MDF file (truncated or corrupt?): {problem}")
 
 
 FORMAT = LogFormat("MDF4", (".mf4", ".mdf"), SIGNATURE, read_mdf)

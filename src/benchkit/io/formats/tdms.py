@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from benchkit.io.errors import InputError
-from benchkit.io.formats.base import LogFormat, Series, first_line
+from benchkit.io.formats.base import LogFormat, Series, first_line, quiet_library
 
 SIGNATURE = b"TDSm"
 
@@ -51,7 +51,8 @@ class TdmsLog:
 
     def _numbers(self, ch, name: str) -> np.ndarray:
         try:
-            values = np.asarray(ch[:])
+            with quiet_library("nptdms", "nptdms"):
+                values = np.asarray(ch[:])
         except Exception as exc:  # npTDMS raises several types for damaged segments
             raise InputError(self.path, f"unreadable TDMS channel (truncated or corrupt?): {first_line(exc)}",
                              channel=name) from None
@@ -90,9 +91,12 @@ def read_tdms(path: Path, data: bytes, source) -> TdmsLog:
     from nptdms import TdmsFile
 
     try:
-        tdms = TdmsFile.read(io.BytesIO(data))
+        with quiet_library("nptdms", "nptdms"):
+            tdms = TdmsFile.read(io.BytesIO(data))
     except Exception as exc:  # npTDMS raises many types (struct, value, KeyError) for a bad file
         raise InputError(path, f"unreadable TDMS file (truncated or corrupt?): {first_line(exc)}") from None
+    if not tdms.groups():
+        raise InputError(path, "unreadable TDMS file (truncated or corrupt?): no group and no channel in it")
     return TdmsLog(path, tdms, source.spec("time_s") if source is not None else None)
 
 
