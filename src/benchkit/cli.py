@@ -47,7 +47,9 @@ def sample(
     truth: str = typer.Option("paper", "--truth", help="Truth model: 'paper' (physical, paper-like) or 'subaru' (measured Subaru ECVT map)."),
     seed: int = typer.Option(20190101, "--seed", help="Random seed; the same seed writes the same files."),
     scale: int = typer.Option(1, "--scale", min=1, help="Repeat the test matrix this many times (campaign size x scale), for benchmarks."),
-    fmt: str = typer.Option("csv", "--format", help="Run-log format: csv or parquet."),
+    fmt: str = typer.Option("csv", "--format", help="Run-log format: csv or parquet (contract names), or as a rig "
+                                                     "writes it: mf4 (ASAM MDF4), tdms (NI TDMS), csv-eu (';' and "
+                                                     "decimal comma), with rig channel names and units."),
     force: bool = typer.Option(False, "--force", help="Replace an existing campaign folder of the same name."),
     if_missing: bool = typer.Option(False, "--if-missing", help="Do nothing (exit 0) when the campaign folder already exists."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
@@ -123,11 +125,15 @@ def reduce(
     out: Path = typer.Option(Path("processed"), "--out", help="Output root; results go to <out>/<campaign>/."),
     workers: int = typer.Option(0, "--workers", help="Parallel readers (0: one per core)."),
     strict: bool = typer.Option(False, "--strict", help="Exit 1 when any run was excluded, not only when a campaign failed."),
+    max_excluded: float = typer.Option(5.0, "--max-excluded", min=0.0, max=100.0,
+                                       help="Exit 1 when a campaign loses more than this share of its runs [%]."),
+    no_maps: bool = typer.Option(False, "--no-maps", help="Do not build the map artefacts (`benchkit maps build`)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
 ) -> None:
-    """Reduce bench logs to test points with bounds and uncertainty (Eq. 37-42)."""
+    """Reduce bench logs to test points with bounds and uncertainty (Eq. 37-42), then build their maps."""
     from benchkit.reduce.campaign import ReduceSettings, reduce_tree
     from benchkit.reduce.report import summary_text
+    from benchkit.reduce.verdict import exclusion_verdict
 
     if not raw.exists():
         _fail(InputError(raw, "no such file or folder"), 1)
@@ -136,12 +142,32 @@ def reduce(
     for r in results:
         _err(summary_text(r))
     failed = [r for r in results if r.error is not None]
-    excluded = sum(r.n_excluded for r in results)
+    verdicts = [exclusion_verdict(r, max_excluded, strict) for r in results if r.error is None]
+    for v in verdicts:
+        if v.message:
+            _err(("error: " if v.over_limit else "warning: ") + v.message)
+    maps = []
+    if not no_maps:
+        from benchkit.maps.stage import build_reduced
+
+        maps = build_reduced(out, [r.campaign for r in results if r.error is None and r.n_points])
+        for m in maps:
+            if "error" in m:
+                _err(f"error: campaign {m['campaign']}: map not built: {m['error']}")
+            else:
+                b = m["build"]
+                _err(f"[{m['campaign']}] map {b['version']} " + ("written" if b["written"] else "unchanged")
+                     + f" ({b['content_sha256'][:12]}): `benchkit maps --speed 2000` shows it")
+    over = [v.campaign for v in verdicts if v.over_limit]
     if as_json:
         _emit_json({"campaigns": [r.to_dict() for r in results],
                     "failed_campaigns": [r.campaign for r in failed],
-                    "excluded_runs": excluded})
-    if failed or (strict and excluded):
+                    "excluded_runs": sum(r.n_excluded for r in results),
+                    "excluded": [{"campaign": r.campaign, **e} for r in results for e in r.excluded],
+                    "exclusions": [v.to_dict() for v in verdicts],
+                    "over_limit_campaigns": over,
+                    "maps": maps})
+    if failed or over or any("error" in m for m in maps):
         raise typer.Exit(1)
 
 

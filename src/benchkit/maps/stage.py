@@ -121,3 +121,20 @@ def select_campaigns(processed_root: str | Path, campaign: str | None = None) ->
         raise InputError(processed_root, f"no campaign folder with a {POINTS_FILE} here "
                                          "(run `benchkit reduce` first)")
     return found
+
+
+def build_reduced(processed_root: str | Path, campaigns: list[str],
+                  settings: BuildSettings = BuildSettings()) -> list[dict]:
+    """Build the map of each just-reduced campaign, as ``benchkit maps build`` does (the same
+    content-addressed versions: an unchanged reduction writes nothing new).
+
+    Returns one dict per campaign: ``campaign`` and either ``build`` (:class:`CampaignBuild` as a
+    dict) or ``error`` (the message).
+    """
+    out = []
+    for name in campaigns:
+        try:
+            out.append({"campaign": name, "build": build_campaign(processed_root, name, settings=settings).to_dict()})
+        except (InputError, ValueError, OSError) as exc:
+            out.append({"campaign": name, "error": str(exc)})
+    return out
