@@ -109,6 +109,9 @@ def test_export_vtlm_and_csv(runner, built, tmp_path):
     res = runner.invoke(app, ["maps", "export", "--processed", str(built), "--format", "csv",
                               "--out", str(tmp_path / "c")])
     assert res.exit_code == 0 and (tmp_path / "c" / "synthetic_v0001.csv").is_file()
+    res = runner.invoke(app, ["maps", "export", "--processed", str(built), "--format", "xlsx",
+                              "--out", str(tmp_path / "x"), "--json"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["files"] == [str(tmp_path / "x" / "synthetic_v0001.xlsx")]
     res = runner.invoke(app, ["maps", "export", "--processed", str(built), "--format", "xls",
                               "--out", str(tmp_path)])
-    assert res.exit_code == 1 and "formats: vtlm, csv" in res.stderr
+    assert res.exit_code == 1 and "formats: vtlm, csv, xlsx" in res.stderr

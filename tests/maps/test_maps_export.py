@@ -56,3 +56,27 @@ def test_csv_is_the_map_table(tmp_path, mapset):
     assert cell["flags"].item() == "outlier_repeat"
     # %.6g printing: 6 significant digits of a ~10 N·m value
     assert abs(cell.torque_loss_nm.item() - mapset.loss_nm[2, 1, 4]) < 1e-4
+
+
+def test_xlsx_one_sheet_per_band_with_bounds_and_units(tmp_path, mapset):
+    from openpyxl import load_workbook
+
+    from benchkit.maps.export import export_xlsx
+
+    path = export_xlsx(mapset, tmp_path / "m.xlsx", about="v0001")
+    wb = load_workbook(path, read_only=True)
+    assert wb.sheetnames == [f"{s:g} rpm" for s in mapset.speeds_rpm] + ["about"]
+    rows = list(wb["2000 rpm"].iter_rows(values_only=True))
+    assert rows[0][:8] == ("ratio [-]", "input torque T_H,in [N·m]", "torque loss mean [N·m]",
+                           "torque loss lower [N·m]", "torque loss upper [N·m]", "efficiency mean [-]",
+                           "efficiency lower [-]", "efficiency upper [-]")
+    assert len(rows) == 1 + mapset.ratios.size * mapset.torques_nm.size
+    s, r, t = 2, 1, 5  # band 2000 r/min, the second ratio, 120 N·m: the values are the map's, unrounded
+    row = rows[1 + r * mapset.torques_nm.size + t]
+    assert row[0] == mapset.ratios[r] and row[1] == mapset.torques_nm[t] == 120
+    assert row[2:5] == (mapset.loss_nm[s, r, t], mapset.loss_lower_nm[s, r, t], mapset.loss_upper_nm[s, r, t])
+    assert row[5:8] == (mapset.efficiency[s, r, t], mapset.efficiency_lower[s, r, t],
+                        mapset.efficiency_upper[s, r, t])
+    for row in rows[1:]:  # invariants: bounds ordered
+        assert row[3] <= row[2] <= row[4] and row[6] <= row[5] <= row[7]
+    wb.close()

@@ -193,7 +193,7 @@ def build_cmd(
 
 def export_cmd(
     out: Path = typer.Option(..., "--out", help="Folder to write into."),
-    fmt: str = typer.Option("vtlm", "--format", help="vtlm (one file per ratio) or csv."),
+    fmt: str = typer.Option("vtlm", "--format", help="vtlm (one file per ratio), csv, or xlsx (one sheet per band)."),
     method: str = typer.Option("piecewise", "--method", help="Lookup method for the vtlm rows."),
     bound: str = typer.Option("mean", "--bound", help="mean, lower or upper loss (vtlm)."),
     campaign: Optional[str] = _Campaign,
@@ -201,8 +201,8 @@ def export_cmd(
     processed: Path = _Processed,
     as_json: bool = typer.Option(False, "--json", help="Print the written paths as JSON."),
 ) -> None:
-    """Export a map version to VECTO .vtlm files or a CSV table."""
-    from benchkit.maps.export import export_csv, export_vtlm
+    """Export a map version to VECTO .vtlm files, a CSV table or an Excel workbook."""
+    from benchkit.maps.export import export_csv, export_vtlm, export_xlsx
 
     try:
         art = find_artefact(processed, campaign, version)
@@ -211,8 +211,11 @@ def export_cmd(
                                 comment=f"artefact {art.version} content {art.manifest['content_sha256']}")
         elif fmt == "csv":
             paths = [export_csv(art.maps, out / f"{art.maps.campaign}_{art.version}.csv")]
+        elif fmt == "xlsx":
+            paths = [export_xlsx(art.maps, out / f"{art.maps.campaign}_{art.version}.xlsx",
+                                 about=f"{art.version}, content {art.manifest['content_sha256']}")]
         else:
-            raise ValueError(f"unknown format {fmt!r}; formats: vtlm, csv")
+            raise ValueError(f"unknown format {fmt!r}; formats: vtlm, csv, xlsx")
     except (InputError, ValueError, OSError) as exc:
         _fail(exc)
     for p in paths:

@@ -1,4 +1,5 @@
-"""Exports for other simulators: VECTO ``.vtlm`` (one file per ratio point) and plain CSV.
+"""Exports for other simulators and calibration tools: VECTO ``.vtlm`` (one file per ratio
+point), plain CSV, and an Excel workbook (one sheet per speed band).
 
 VECTO transmission loss maps (``Input Speed [rpm],Input Torque [Nm],Torque Loss [Nm]``) are
 on the input side, must cover negative (motoring) torque and keep the loss positive; ``#``
@@ -70,3 +71,62 @@ def export_vtlm(maps: MapSet, out_dir: str | Path, **kwargs) -> list[Path]:
 def export_csv(maps: MapSet, path: str | Path) -> Path:
     """Write the long map table (``artefact.MAP_COLUMNS``) as CSV, atomically."""
     return atomic_write_text(path, map_table(maps).to_csv(index=False, float_format="%.6g"))
+
+
+#: columns of each band's sheet in the Excel export: (header with unit, MapSet attribute)
+XLSX_COLUMNS = (
+    ("ratio [-]", None), ("input torque T_H,in [N·m]", None),
+    ("torque loss mean [N·m]", "loss_nm"), ("torque loss lower [N·m]", "loss_lower_nm"),
+    ("torque loss upper [N·m]", "loss_upper_nm"),
+    ("efficiency mean [-]", "efficiency"), ("efficiency lower [-]", "efficiency_lower"),
+    ("efficiency upper [-]", "efficiency_upper"), ("repeats [-]", "n_repeats"), ("flags", "flags"),
+)
+
+
+def band_sheet_name(speed_rpm: float) -> str:
+    return f"{speed_rpm:g} rpm"
+
+
+def _cell(attr: str, v):
+    if attr == "flags":
+        return str(v)
+    if attr == "n_repeats":
+        return int(v)
+    return float(v) if np.isfinite(v) else None
+
+
+def xlsx_bytes(maps: MapSet, about: str = "") -> bytes:
+    """The map as an Excel workbook: one sheet per input-speed band (named ``<speed> rpm``) with a
+    row per ratio x torque and the headers of :data:`XLSX_COLUMNS` (units in brackets), then a
+    sheet ``about`` naming the campaign, the artefact version and what the bounds mean."""
+    import io
+
+    from openpyxl import Workbook
+
+    wb = Workbook()
+    wb.remove(wb.active)
+    attrs = [a for _, a in XLSX_COLUMNS[2:]]
+    for s, speed in enumerate(maps.speeds_rpm):
+        ws = wb.create_sheet(band_sheet_name(float(speed)))
+        ws.append([h for h, _ in XLSX_COLUMNS])
+        cols = [np.asarray(getattr(maps, a))[s] for a in attrs]
+        for r, ratio in enumerate(maps.ratios):
+            for t, torque in enumerate(maps.torques_nm):
+                ws.append([float(ratio), float(torque), *(_cell(a, c[r, t]) for a, c in zip(attrs, cols))])
+        ws.freeze_panes = "A2"
+    info = wb.create_sheet("about")
+    for line in (["campaign", maps.campaign], ["artefact", about],
+                 ["lower / upper", "torque-loss bounds from the two output-equipment loss curves "
+                                   "(efficiency lower comes from loss upper)"],
+                 ["flags", "comma-separated map flags of the cell; empty when measured and clean"]):
+        info.append(line)
+    buf = io.BytesIO()
+    wb.save(buf)
+    return buf.getvalue()
+
+
+def export_xlsx(maps: MapSet, path: str | Path, about: str = "") -> Path:
+    """Write :func:`xlsx_bytes` to ``path``, atomically."""
+    from benchkit.io.atomic import atomic_write_bytes
+
+    return atomic_write_bytes(path, xlsx_bytes(maps, about))
