@@ -362,3 +362,13 @@ def test_tdms_without_the_mapped_group(campaign, masters, reduce_one):
     reason = _excluded(res, f"{CVT}.tdms")
     assert "group 'Rig'" in reason and "Measurement" in reason
     _rest_reduced(res)
+
+
+def test_exact_unit_table_agrees_with_pint():
+    # the fast table must give what pint gives (same tolerance as above: pint's float composition)
+    from benchkit.io.units import EXACT, _pint_conversion
+
+    channel = {"rpm": "input_speed_rpm", "nm": "input_torque_nm", "c": "oil_temp_c", "s": "time_s"}
+    for unit, (suffix, scale, offset) in EXACT.items():
+        s2, o2 = _pint_conversion(unit, channel[suffix])
+        assert s2 == pytest.approx(scale, rel=1e-12) and o2 == pytest.approx(offset, rel=1e-12, abs=1e-12), unit

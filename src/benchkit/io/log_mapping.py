@@ -86,13 +86,14 @@ def _tabular(path: Path, table: pa.Table, source: LogSource, needed) -> pa.Table
 
 
 def _timed(path: Path, log, source: LogSource, needed, sample_rate_hz, tolerance) -> pa.Table:
-    series: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}
+    wanted = []
     for c in needed or CONTRACT_CHANNELS:
-        if c == "time_s":
-            continue
-        spec = source.spec(c)
-        name, group = (spec.channel, spec.group) if spec is not None else (c, None)
-        s = log.get(name, group)
+        if c != "time_s":
+            spec = source.spec(c)
+            wanted.append((c, spec, *((spec.channel, spec.group) if spec is not None else (c, None))))
+    found = log.get_many([(name, group) for _, _, name, group in wanted])
+    series: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}
+    for (c, spec, name, _), s in zip(wanted, found):
         if s is None:
             if needed is None:
                 continue

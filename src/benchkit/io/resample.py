@@ -54,12 +54,14 @@ def common_grid(path: Path, series: dict[str, tuple[str, np.ndarray, np.ndarray]
     -------
     (time_s [s], contract channel -> values on time_s)
     """
-    for name, t, _ in series.values():
-        check_time_base(path, name, t, sample_rate_hz, tolerance)
     items = list(series.items())
-    t_ref = items[0][1][1]
-    if all(t is t_ref or (len(t) == len(t_ref) and np.array_equal(t, t_ref)) for _, (_, t, _) in items):
-        return t_ref, {c: v for c, (_, _, v) in items}
+    checked: list[np.ndarray] = []  # distinct time bases, each checked once
+    for _, (name, t, _) in items:
+        if not any(t is u or (len(t) == len(u) and np.array_equal(t, u)) for u in checked):
+            check_time_base(path, name, t, sample_rate_hz, tolerance)
+            checked.append(t)
+    if len(checked) == 1:
+        return checked[0], {c: v for c, (_, _, v) in items}
     start = max(float(t[0]) for _, t, _ in series.values())
     end = min(float(t[-1]) for _, t, _ in series.values())
     if end <= start:

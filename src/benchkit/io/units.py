@@ -34,6 +34,19 @@ RIG_SPELLINGS = {
 }
 
 
+#: exact conversions of the commonest rig units, so that pint (about 0.3 s to load) is needed only
+#: for others: spelling -> (contract suffix, scale, offset); tests check each against pint
+EXACT = {
+    **{u: ("rpm", 1.0, 0.0) for u in ("rpm", "r/min", "rev/min", "U/min", "u/min", "1/min", "min^-1", "min-1")},
+    **{u: ("nm", 1.0, 0.0) for u in ("Nm", "N.m", "N·m", "N*m", "N m", "newton * meter")},
+    **{u: ("nm", 1000.0, 0.0) for u in ("kNm", "kN*m", "kN.m", "kN·m", "kN m")},
+    **{u: ("c", 1.0, 0.0) for u in ("°C", "degC", "deg C", "Cel", "C")},
+    "K": ("c", 1.0, -273.15),
+    **{u: ("s", 1.0, 0.0) for u in ("s", "sec", "second")},
+    "ms": ("s", 1e-3, 0.0),
+}
+
+
 class UnitProblem(ValueError):
     """A unit string that is unknown or does not fit the contract channel (message in words)."""
 
@@ -63,6 +76,14 @@ def conversion(unit: str, contract_channel: str) -> tuple[float, float]:
     UnitProblem : the unit is unknown to pint and :data:`RIG_SPELLINGS`, or is not a unit of
         the channel's quantity (e.g. ``kg`` for a torque)
     """
+    suffix = contract_suffix(contract_channel)
+    exact = EXACT.get(unit.strip())
+    if exact is not None and exact[0] == suffix:
+        return exact[1], exact[2]
+    return _pint_conversion(unit, contract_channel)
+
+
+def _pint_conversion(unit: str, contract_channel: str) -> tuple[float, float]:
     suffix = contract_suffix(contract_channel)
     target = CONTRACT_UNITS[suffix]
     spelled = RIG_SPELLINGS.get(unit.strip(), unit.strip())

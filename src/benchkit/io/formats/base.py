@@ -32,6 +32,9 @@ class TimedLog(Protocol):
         """The channel ``name`` (in ``group`` where given); None when absent. Raises
         :class:`~benchkit.io.errors.InputError` for an absent group or an ambiguous name."""
 
+    def get_many(self, requests: list[tuple[str, str | None]]) -> list[Series | None]:
+        """:meth:`get` of several ``(name, group)`` at once (a reader may read them in one pass)."""
+
 
 #: a reader's result: a table whose columns share one time column, or a TimedLog
 RawLog = Union[pa.Table, TimedLog]

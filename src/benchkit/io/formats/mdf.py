@@ -37,7 +37,7 @@ class MdfLog:
         cg = self.mdf.groups[g].channel_group
         return {str(x).strip() for x in (getattr(cg, "acq_name", ""), getattr(cg, "comment", "")) if x}
 
-    def get(self, name: str, group: str | None) -> Series | None:
+    def _locate(self, name: str, group: str | None) -> tuple[int, int] | None:
         occ = list(self.mdf.channels_db.get(name, ()))
         if group is not None:
             groups = [g for g in range(len(self.mdf.groups)) if group in self._group_name(g)]
@@ -51,18 +51,33 @@ class MdfLog:
         if len(occ) > 1:
             raise InputError(self.path, f"channel '{name}' is in {len(occ)} channel groups; name the group with "
                                         "\"group\" in campaign.json's channel_map", channel=name)
-        g, c = occ[0]
+        return occ[0]
+
+    def get(self, name: str, group: str | None) -> Series | None:
+        return self.get_many([(name, group)])[0]
+
+    def get_many(self, requests: list[tuple[str, str | None]]) -> list[Series | None]:
+        """Several channels in one pass over the file (asammdf's ``select``)."""
+        where = [self._locate(n, g) for n, g in requests]
+        wanted = [(n, *w) for (n, _), w in zip(requests, where) if w is not None]
         try:
             with quiet_library("asammdf", "asammdf"):
-                sig = self.mdf.get(name, group=g, index=c)
+                signals = iter(self.mdf.select(wanted, validate=False)) if wanted else iter(())
         except Exception as exc:  # asammdf raises many types for damaged data blocks
-            raise InputError(self.path, f"unreadable MDF channel (truncated or corrupt?): {first_line(exc)}",
-                             channel=name) from None
-        values = np.asarray(sig.samples)
-        if values.dtype.kind not in "fiub":
-            raise InputError(self.path, f"channel holds {values.dtype} values, expected numbers", channel=name)
-        return Series(np.asarray(sig.timestamps, dtype=np.float64), values.astype(np.float64),
-                      (sig.unit or "").strip() or None)
+            raise InputError(self.path, f"unreadable MDF channel data (truncated or corrupt?): {first_line(exc)}",
+                             channel=wanted[0][0]) from None
+        out: list[Series | None] = []
+        for (name, _), w in zip(requests, where):
+            if w is None:
+                out.append(None)
+                continue
+            sig = next(signals)
+            values = np.asarray(sig.samples)
+            if values.dtype.kind not in "fiub":
+                raise InputError(self.path, f"channel holds {values.dtype} values, expected numbers", channel=name)
+            out.append(Series(np.asarray(sig.timestamps, dtype=np.float64), values.astype(np.float64, copy=False),
+                              (sig.unit or "").strip() or None))
+        return out
 
 
 def read_mdf(path: Path, data: bytes, source) -> MdfLog:

@@ -49,6 +49,9 @@ class TdmsLog:
         return Series(self._time(having[0], ch, name, len(values)), values,
                       str(ch.properties.get("unit_string", "")).strip() or None)
 
+    def get_many(self, requests: list[tuple[str, str | None]]) -> list[Series | None]:
+        return [self.get(n, g) for n, g in requests]
+
     def _numbers(self, ch, name: str) -> np.ndarray:
         try:
             with quiet_library("nptdms", "nptdms"):

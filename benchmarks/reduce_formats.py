@@ -1,0 +1,97 @@
+"""Benchmark: `benchkit reduce` of the bundled campaign written as MDF4 and as CSV, against the
+bare read of the same files by asammdf and pyarrow, on 1 and 2 processes (one run each).
+
+Usage: python benchmarks/reduce_formats.py [--workdir /tmp/benchkit-formats] [--json out.json]
+
+Each measurement runs in a fresh subprocess; imports are not timed on either side. The bare MDF4
+read opens every file with ``asammdf.MDF`` and takes the run's channels with ``MDF.select``; the
+bare CSV read is ``pyarrow.csv.read_csv`` of every file. On 2 processes the files are spread
+over a process pool of 2 (its start-up is timed, as the reducer's is). Target: reduce / bare
+<= 1.5.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+CHILD = r'''
+import json, sys, time
+from pathlib import Path
+mode, fmt, procs, folder, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), Path(sys.argv[4]), sys.argv[5]
+import pandas as pd, pyarrow.csv as pacsv, asammdf
+from benchkit.reduce.campaign import ReduceSettings, reduce_campaign
+from benchkit.io.run_log import CHANNELS_BY_KIND
+index = pd.read_csv(folder / "runs.csv")
+meta = json.loads((folder / "campaign.json").read_text())
+names = {k: [meta.get("channel_map", {}).get(c, {}).get("channel", c) for c in v if c != "time_s"]
+         for k, v in CHANNELS_BY_KIND.items()}
+jobs = [(str(folder / f), names[k]) for f, k in zip(index["file"], index["kind"])]
+
+def bare(chunk):
+    n = 0
+    for f, chans in chunk:
+        if fmt == "mf4":
+            with asammdf.MDF(f) as m:
+                n += sum(len(s.samples) for s in m.select(chans))
+        else:
+            n += pacsv.read_csv(f, read_options=pacsv.ReadOptions(use_threads=False)).num_rows
+    return n
+
+t0 = time.perf_counter()
+if mode == "bare" and procs == 1:
+    n = bare(jobs)
+elif mode == "bare":
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(procs, mp_context=mp.get_context("fork")) as ex:
+        n = sum(ex.map(bare, [jobs[k::procs * 8] for k in range(procs * 8)]))
+else:
+    res = reduce_campaign(folder, out, ReduceSettings(workers=procs))
+    assert res.error is None and res.n_excluded == 0, (res.error, res.excluded[:3])
+    n = res.n_points
+print(json.dumps({"seconds": time.perf_counter() - t0, "n": n}))
+'''
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/benchkit-formats"))
+    ap.add_argument("--json", type=Path, default=None, help="Also write the figures to this JSON file.")
+    args = ap.parse_args()
+    from benchkit.virtual.rig import RigConfig, write_campaign
+
+    results = {}
+    for fmt in ("mf4", "csv"):
+        folder = args.workdir / "raw" / fmt
+        if not folder.exists():
+            t0 = time.perf_counter()
+            write_campaign(RigConfig.for_truth("paper", file_format=fmt), folder)
+            print(f"wrote {folder} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        for procs in (1, 2):
+            row = {}
+            for mode in ("bare", "reduce"):
+                out = subprocess.run([sys.executable, "-c", CHILD, mode, fmt, str(procs), str(folder),
+                                      str(args.workdir / "processed" / f"{fmt}-{procs}")],
+                                     capture_output=True, text=True, check=True)
+                row[mode] = json.loads(out.stdout.strip().splitlines()[-1])["seconds"]
+            row["ratio"] = row["reduce"] / row["bare"]
+            results[f"{fmt}_{procs}proc"] = row
+            print(f"{fmt}, {procs} process(es): bare {row['bare']:.2f} s, reduce {row['reduce']:.2f} s, "
+                  f"ratio {row['ratio']:.2f}", file=sys.stderr)
+    print("| campaign (805 runs) | processes | bare read | reduce | reduce / bare |")
+    print("|---|---|---|---|---|")
+    for key, row in results.items():
+        fmt, procs = key.split("_")
+        bare = "asammdf" if fmt == "mf4" else "pyarrow"
+        print(f"| {fmt.upper()} | {procs[0]} | {row['bare']:.2f} s ({bare}) | {row['reduce']:.2f} s | {row['ratio']:.2f} |")
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
