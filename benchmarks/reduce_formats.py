@@ -6,8 +6,9 @@ Usage: python benchmarks/reduce_formats.py [--workdir /tmp/benchkit-formats] [--
 Each measurement runs in a fresh subprocess; imports are not timed on either side. The bare MDF4
 read opens every file with ``asammdf.MDF`` and takes the run's channels with ``MDF.select``; the
 bare CSV read is ``pyarrow.csv.read_csv`` of every file. On 2 processes the files are spread
-over a process pool of 2 (its start-up is timed, as the reducer's is). Target: reduce / bare
-<= 1.5.
+over a process pool of 2 (its start-up is timed, as the reducer's is). Wall time and CPU time
+(of the process and its workers) are both reported: on a shared machine the CPU time is the
+steadier figure. Target: reduce / bare <= 1.5.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import time
 from pathlib import Path
 
 CHILD = r'''
-import json, sys, time
+import json, resource, sys, time
 from pathlib import Path
 mode, fmt, procs, folder, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), Path(sys.argv[4]), sys.argv[5]
 import pandas as pd, pyarrow.csv as pacsv, asammdf
@@ -42,7 +43,11 @@ def bare(chunk):
             n += pacsv.read_csv(f, read_options=pacsv.ReadOptions(use_threads=False)).num_rows
     return n
 
-t0 = time.perf_counter()
+def cpu():
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+t0, c0 = time.perf_counter(), cpu()
 if mode == "bare" and procs == 1:
     n = bare(jobs)
 elif mode == "bare":
@@ -54,7 +59,7 @@ else:
     res = reduce_campaign(folder, out, ReduceSettings(workers=procs))
     assert res.error is None and res.n_excluded == 0, (res.error, res.excluded[:3])
     n = res.n_points
-print(json.dumps({"seconds": time.perf_counter() - t0, "n": n}))
+print(json.dumps({"seconds": time.perf_counter() - t0, "cpu_seconds": cpu() - c0, "n": n}))
 '''
 
 
@@ -78,17 +83,20 @@ def main() -> None:
                 out = subprocess.run([sys.executable, "-c", CHILD, mode, fmt, str(procs), str(folder),
                                       str(args.workdir / "processed" / f"{fmt}-{procs}")],
                                      capture_output=True, text=True, check=True)
-                row[mode] = json.loads(out.stdout.strip().splitlines()[-1])["seconds"]
+                got = json.loads(out.stdout.strip().splitlines()[-1])
+                row[mode], row[f"{mode}_cpu"] = got["seconds"], got["cpu_seconds"]
             row["ratio"] = row["reduce"] / row["bare"]
+            row["ratio_cpu"] = row["reduce_cpu"] / row["bare_cpu"]
             results[f"{fmt}_{procs}proc"] = row
             print(f"{fmt}, {procs} process(es): bare {row['bare']:.2f} s, reduce {row['reduce']:.2f} s, "
-                  f"ratio {row['ratio']:.2f}", file=sys.stderr)
-    print("| campaign (805 runs) | processes | bare read | reduce | reduce / bare |")
+                  f"ratio {row['ratio']:.2f} (CPU time {row['ratio_cpu']:.2f})", file=sys.stderr)
+    print("| campaign (805 runs) | processes | bare read, wall (CPU) | reduce, wall (CPU) | reduce / bare, wall (CPU) |")
     print("|---|---|---|---|---|")
     for key, row in results.items():
         fmt, procs = key.split("_")
         bare = "asammdf" if fmt == "mf4" else "pyarrow"
-        print(f"| {fmt.upper()} | {procs[0]} | {row['bare']:.2f} s ({bare}) | {row['reduce']:.2f} s | {row['ratio']:.2f} |")
+        print(f"| {fmt.upper()} ({bare}) | {procs[0]} | {row['bare']:.2f} s ({row['bare_cpu']:.2f} s) | "
+              f"{row['reduce']:.2f} s ({row['reduce_cpu']:.2f} s) | {row['ratio']:.2f} ({row['ratio_cpu']:.2f}) |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
 

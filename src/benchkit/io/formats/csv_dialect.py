@@ -57,6 +57,10 @@ def decimal_evidence(lines: list[str], delimiter: str) -> tuple[str | None, int,
 
 def dialect_of(path: Path, data: bytes, csv) -> tuple[str, str]:
     """``(delimiter, decimal mark)`` of a CSV file, from ``csv`` (a CsvDialect) or detected."""
+    if csv.delimiter == "auto" and csv.decimal_mark == "auto":
+        end = data.find(b"\n", 0, _HEAD_BYTES)
+        if detect_delimiter(data[: end if end >= 0 else _HEAD_BYTES].decode("utf-8", errors="replace")) == ",":
+            return ",", "."  # a comma-separated file cannot have decimal commas: nothing more to look at
     head = data[:_HEAD_BYTES].decode("utf-8", errors="replace").lstrip("\ufeff")
     lines = head.splitlines()
     if len(data) > _HEAD_BYTES and len(lines) > 1:
