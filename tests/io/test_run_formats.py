@@ -372,3 +372,12 @@ def test_exact_unit_table_agrees_with_pint():
     for unit, (suffix, scale, offset) in EXACT.items():
         s2, o2 = _pint_conversion(unit, channel[suffix])
         assert s2 == pytest.approx(scale, rel=1e-12) and o2 == pytest.approx(offset, rel=1e-12, abs=1e-12), unit
+
+
+def test_one_contract_channel_mapped_twice(tmp_path):
+    # JSON keeps the last of two equal keys without a word: benchkit refuses the file instead
+    path = tmp_path / "campaign.json"
+    path.write_text('{"channel_map": {"input_torque_nm": {"channel": "T_in", "unit": "N*m"},'
+                    ' "input_torque_nm": {"channel": "T_in2", "unit": "N*m"}}}')
+    with pytest.raises(InputError, match="input_torque_nm is given twice"):
+        log_source(json.loads(path.read_text()), path)

@@ -94,6 +94,10 @@ def log_source(extra: dict | None, path: str | Path) -> LogSource:
     if not isinstance(raw_map, dict):
         raise InputError(path, "key 'channel_map': expected an object of contract channel -> "
                                "{\"channel\": ..., \"unit\": ...}")
+    twice = _keys_given_twice(path) if raw_map else []
+    if twice:
+        raise InputError(path, f"key 'channel_map': {twice[0]} is given twice (JSON keeps only the last); "
+                               "map each contract channel once", channel=twice[0])
     pairs: list[tuple[str, ChannelSpec]] = []
     seen: dict[tuple[str | None, str], str] = {}
     for name, entry in raw_map.items():
@@ -126,3 +130,22 @@ def log_source(extra: dict | None, path: str | Path) -> LogSource:
         raise InputError(path, "key 'csv': the delimiter and the decimal mark are both ','; "
                                "a comma-decimal CSV needs another delimiter (';' or a tab)")
     return LogSource(channels=tuple(pairs), csv=dialect)
+
+
+def _keys_given_twice(path: str | Path) -> list[str]:
+    """Contract channels that occur twice as keys of one JSON object in ``path`` (``json`` itself
+    keeps the last silently)."""
+    import json
+
+    twice: list[str] = []
+
+    def hook(pairs):
+        keys = [k for k, _ in pairs]
+        twice.extend(sorted({k for k in keys if keys.count(k) > 1 and k in CONTRACT_CHANNELS}))
+        return dict(pairs)
+
+    try:
+        json.loads(Path(path).read_text(encoding="utf-8"), object_pairs_hook=hook)
+    except (OSError, ValueError):
+        return []
+    return twice
