@@ -353,7 +353,7 @@ def test_tdms_without_the_mapped_group(campaign, masters, reduce_one):
     from nptdms import ChannelObject, GroupObject, TdmsWriter
 
     folder = campaign("tdms")
-    t, chans = _channels(masters["csv"] / f"{CVT}.csv")
+    _, chans = _channels(masters["csv"] / f"{CVT}.csv")
     with TdmsWriter(folder / f"{CVT}.tdms") as w:
         w.write_segment([GroupObject("Measurement")] + [
             ChannelObject("Measurement", n, v, properties={"unit_string": u, "wf_increment": 0.05})

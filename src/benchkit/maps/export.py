@@ -116,8 +116,8 @@ def xlsx_bytes(maps: MapSet, about: str = "") -> bytes:
         ws.freeze_panes = "A2"
     info = wb.create_sheet("about")
     for line in (["campaign", maps.campaign], ["artefact", about],
-                 ["lower / upper", "torque-loss bounds from the two output-equipment loss curves "
-                                   "(efficiency lower comes from loss upper)"],
+                 ["lower / upper", ("torque-loss bounds from the two output-equipment loss curves "
+                                    "(efficiency lower comes from loss upper)")],
                  ["flags", "comma-separated map flags of the cell; empty when measured and clean"]):
         info.append(line)
     buf = io.BytesIO()

@@ -9,9 +9,9 @@ channel group), ``tdms`` (NI TDMS, one group ``Rig`` with waveform timing) and `
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pyarrow as pa

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Protocol, Union
+from typing import Protocol
 
 import numpy as np
 import pyarrow as pa
@@ -37,7 +38,7 @@ class TimedLog(Protocol):
 
 
 #: a reader's result: a table whose columns share one time column, or a TimedLog
-RawLog = Union[pa.Table, TimedLog]
+RawLog = pa.Table | TimedLog
 
 
 @dataclass(frozen=True)
