@@ -8,7 +8,7 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, TypeAlias
 
 import numpy as np
 import pyarrow as pa
@@ -38,7 +38,7 @@ class TimedLog(Protocol):
 
 
 #: a reader's result: a table whose columns share one time column, or a TimedLog
-RawLog = pa.Table | TimedLog
+RawLog: TypeAlias = "pa.Table | TimedLog"
 
 
 @dataclass(frozen=True)
