@@ -179,10 +179,12 @@ def test_commands_that_write_artefacts_report_on_stderr(tmp_path, small_master):
     import shutil
 
     shutil.copytree(small_master, tmp_path / "raw" / "c")
-    r = _invoke(["reduce", str(tmp_path / "raw"), "--out", str(tmp_path / "p")])
+    r = _invoke(["reduce", str(tmp_path / "raw"), "--out", str(tmp_path / "p"), "--no-maps"])
     assert r.exit_code == 0 and "points" in r.stderr and r.stdout == ""
     r = _invoke(["maps", "build", str(tmp_path / "p")])
     assert r.exit_code == 0 and "wrote" in r.stderr and r.stdout == ""
+    r = _invoke(["reduce", str(tmp_path / "raw"), "--out", str(tmp_path / "q")])  # reduce builds the maps too
+    assert r.exit_code == 0 and "points" in r.stderr and r.stdout == "" and (tmp_path / "q" / "small" / "maps").is_dir()
 
 
 def test_bad_input_exits_1_with_a_message(tmp_path):

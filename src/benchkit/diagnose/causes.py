@@ -73,7 +73,7 @@ class CauseTest:
         return self.p_within is None or _eligible(self.p_within)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "eligible": self.eligible}
 
 
 def _eligible(p_within: float) -> bool:

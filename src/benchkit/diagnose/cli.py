@@ -78,6 +78,10 @@ def diagnose_cmd(
         lines.append(f"extension: {dg.extension}")
     lines.append(f"held-out max |error|: baseline {dg.baseline_max_abs_error_pct:.2f} %, "
                  f"extended {dg.extended_max_abs_error_pct:.2f} %")
+    for c in dg.throttle_disagreements:
+        lines.append(f"WARNING {c['file']}: logged engine torque disagrees with Eq. 1 at the logged throttle by "
+                     f"{c['median_abs_nm']:.1f} N·m (median; 90th percentile {c['p90_abs_nm']:.1f} N·m; limit "
+                     f"{c['limit_nm']:.1f} N·m): check the throttle and torque channels and the engine's throttle map")
     show_result("\n".join(lines), as_json)
     for e in dg.excluded:
         err(f"left out {e['file']}: {e['reason']}")

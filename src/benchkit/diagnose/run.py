@@ -13,9 +13,10 @@ from pathlib import Path
 import pandas as pd
 
 from benchkit.diagnose.causes import CAUSES, CauseTest, name_cause, test_causes
+from benchkit.diagnose.consistency import throttle_torque_check
 from benchkit.diagnose.extensions import EXTENSIONS, extend
 from benchkit.diagnose.replay import replay
-from benchkit.io.drum import DrumLog, read_drum_folder
+from benchkit.io.drum import DrumFolder, DrumLog, read_drum_folder
 from benchkit.sim.build import driveline_from_vehicle
 from benchkit.sim.cycles import get_cycle
 from benchkit.sim.loop import simulate
@@ -35,14 +36,22 @@ class Diagnosis:
     causes_ranked: list[str] = field(default_factory=list)
     attribution_pct: dict = field(default_factory=dict)
     excluded: list[dict] = field(default_factory=list)
+    #: per test: the logged torque against Eq. 1 at the logged throttle (``diagnose.consistency``)
+    throttle_checks: list[dict] = field(default_factory=list)
     samples: pd.DataFrame | None = field(default=None, repr=False)
+
+    @property
+    def throttle_disagreements(self) -> list[dict]:
+        """The tests whose logged throttle and engine torque disagree beyond the limit."""
+        return [c for c in self.throttle_checks if c["flagged"]]
 
     def to_json(self) -> dict:
         return {"conditions": self.conditions, "baseline_max_abs_error_pct": self.baseline_max_abs_error_pct,
                 "cause": self.cause, "evidence": self.evidence, "extension": self.extension,
                 "extended_max_abs_error_pct": self.extended_max_abs_error_pct,
                 "causes_ranked": self.causes_ranked, "tests": [t.to_dict() for t in self.tests],
-                "fuel_error_attribution_pct": self.attribution_pct, "excluded": self.excluded}
+                "fuel_error_attribution_pct": self.attribution_pct, "excluded": self.excluded,
+                "throttle_disagreements": self.throttle_disagreements}
 
 
 def split(tests: list[DrumLog]) -> tuple[list[DrumLog], list[DrumLog]]:
@@ -51,10 +60,20 @@ def split(tests: list[DrumLog]) -> tuple[list[DrumLog], list[DrumLog]]:
 
 
 def diagnose(folder: str | Path, lookup_piecewise, lookup_interpolated) -> Diagnosis:
-    """Diagnose a drum folder against the map lookups (see the module docstrings of the steps)."""
-    d = read_drum_folder(folder)
+    """Read the drum folder ``folder`` and diagnose it (:func:`diagnose_drum`)."""
+    return diagnose_drum(read_drum_folder(folder), lookup_piecewise, lookup_interpolated)
+
+
+def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagnosis:
+    """Diagnose loaded drum data against the map lookups (see the module docstrings of the steps).
+
+    Parameters
+    ----------
+    d : the drum folder as read by ``benchkit.io.drum.read_drum_folder``
+    lookup_piecewise, lookup_interpolated : the CVT map's ``torque_loss_nm`` by the two speed rules
+    """
     if len(d.tests) < 2:
-        raise ValueError(f"{folder}: {len(d.tests)} usable test(s); the diagnosis needs at least 2 "
+        raise ValueError(f"{d.folder}: {len(d.tests)} usable test(s); the diagnosis needs at least 2 "
                          "(training and held out)")
     dl = driveline_from_vehicle(d.vehicle, d.vehicle_dir, lookup_piecewise)
     train, held = split(d.tests)
@@ -96,7 +115,8 @@ def diagnose(folder: str | Path, lookup_piecewise, lookup_interpolated) -> Diagn
     return Diagnosis(conditions=rows, baseline_max_abs_error_pct=max_err("forecast_l_per_100km"), cause=cause,
                      evidence=evidence, extension=ext_text, extended_max_abs_error_pct=max_err("extended_l_per_100km"),
                      tests=tests, causes_ranked=[c.cause for c in named], attribution_pct=attribution,
-                     excluded=d.excluded, samples=samples)
+                     excluded=d.excluded, throttle_checks=[throttle_torque_check(t, dl.engine) for t in d.tests],
+                     samples=samples)
 
 
-__all__ = ["CAUSES", "Diagnosis", "diagnose", "split"]
+__all__ = ["CAUSES", "Diagnosis", "diagnose", "diagnose_drum", "split"]

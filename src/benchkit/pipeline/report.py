@@ -104,9 +104,14 @@ def build_report(processed: str | Path) -> Path:
         parts.append(_table(["condition", "mode", "held out", "measured", "baseline", "extended"], [
             [c["condition"], c["mode"], "yes" if c["held_out"] else "", f"{c['measured_l_per_100km']:.3f}",
              f"{c['forecast_l_per_100km']:.3f}", f"{c['extended_l_per_100km']:.3f}"] for c in d["conditions"]], 3))
-        parts.append(_table(["cause", "Holm p", "share of fuel [%]", "significant", "material"], [
+        parts.append(_table(["cause", "Holm p", "share of fuel [%]", "significant", "material", "eligible", "selected"], [
             [t["cause"], f"{t['p_holm']:.2g}", f"{t['share_pct']:+.2f}", "yes" if t["significant"] else "",
-             "yes" if t["material"] else ""] for t in d["tests"]], 1))
+             "yes" if t["material"] else "", "yes" if t.get("eligible") else "not eligible",
+             "yes" if t.get("selected") else "not selected"] for t in d["tests"]], 1))
+        for c in d.get("throttle_disagreements", []):
+            parts.append(f"<p class='warn'>{html.escape(c['file'])}: the logged engine torque disagrees with Eq. 1 at "
+                         f"the logged throttle by {c['median_abs_nm']:.1f} N·m (median; 90th percentile "
+                         f"{c['p90_abs_nm']:.1f} N·m; limit {c['limit_nm']:.1f} N·m).</p>")
         for p in d.get("plots", []):
             if Path(p).is_file():
                 parts.append(_img(Path(p)))
