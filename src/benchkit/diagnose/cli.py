@@ -7,6 +7,7 @@ from typing import Optional
 
 import typer
 
+from benchkit.cli_options import CAMPAIGN, MAP_VERSION, PROCESSED
 from benchkit.cli_output import emit_json, err, fail, require_path
 from benchkit.cli_output import result as show_result
 from benchkit.io.errors import InputError
@@ -18,9 +19,9 @@ def register(app: typer.Typer) -> None:
 
 def diagnose_cmd(
     folder: Path = typer.Argument(..., help="Drum-test folder (data contract section 2)."),
-    processed: Path = typer.Option(Path("processed"), "--processed", help="Processed root with the map artefacts."),
-    campaign: Optional[str] = typer.Option(None, "--campaign", help="Campaign whose map the car's CVT has (default: paper-sample)."),
-    version: str = typer.Option("latest", "--map-version", help="Map artefact version."),
+    processed: Path = PROCESSED,
+    campaign: Optional[str] = CAMPAIGN,
+    version: str = MAP_VERSION,
     out: Optional[Path] = typer.Option(None, "--out", help="Report folder (default: processed/diagnosis/<folder name>)."),
     as_json: bool = typer.Option(False, "--json", help="Print the contract's JSON on stdout."),
 ) -> None:

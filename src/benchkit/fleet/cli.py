@@ -9,6 +9,7 @@ from typing import Optional
 import typer
 
 from benchkit.backends.options import BACKEND, SCHEDULER, WORKERS, BackendName, open_backend
+from benchkit.cli_options import CAMPAIGN, MAP_VERSION, PROCESSED
 from benchkit.cli_output import emit_json, err, fail, progress_bar, require_path, result
 from benchkit.io.errors import InputError
 
@@ -26,9 +27,9 @@ def register(app: typer.Typer) -> None:
 
 def fleet_cmd(
     table: Path = typer.Argument(..., help="Fleet CSV with the EPA Test Car List columns (extra columns allowed)."),
-    processed: Path = typer.Option(Path("processed"), "--processed", help="Processed root with the map artefacts."),
-    campaign: Optional[str] = typer.Option(None, "--campaign", help="Campaign whose CVT map is the generic map (default: paper-sample)."),
-    version: str = typer.Option("latest", "--map-version", help="Map artefact version."),
+    processed: Path = PROCESSED,
+    campaign: Optional[str] = CAMPAIGN,
+    version: str = MAP_VERSION,
     backend: BackendName = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,

@@ -13,6 +13,7 @@ from typing import Optional
 import numpy as np
 import typer
 
+from benchkit.cli_options import CAMPAIGN, MAP_VERSION, PROCESSED
 from benchkit.cli_output import emit_json as _emit_json
 from benchkit.cli_output import err as _err
 from benchkit.cli_output import fail as _fail
@@ -28,9 +29,7 @@ FIG4_RATIO, FIG6_RATIO = 0.378, 0.7
 #: 0.700), and the paper's grid ratios are >= 0.32 apart, so no two can both match.
 RATIO_MATCH_TOL = 0.005
 
-_Processed = typer.Option(PROCESSED_DEFAULT, "--processed", help="Processed root holding <campaign>/maps/.")
-_Campaign = typer.Option(None, "--campaign", help="Campaign id (default: the only one with a map).")
-_Version = typer.Option("latest", "--map-version", help="Map artefact version: latest, v0002 or 2.")
+_Processed, _Campaign, _Version = PROCESSED, CAMPAIGN, MAP_VERSION
 
 
 class TorqueAxis(StrEnum):

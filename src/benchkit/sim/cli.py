@@ -9,6 +9,7 @@ from typing import Optional
 
 import typer
 
+from benchkit.cli_options import CAMPAIGN, MAP_VERSION, PROCESSED
 from benchkit.cli_output import emit_json, err, fail, result
 from benchkit.io.errors import InputError
 from benchkit.maps.cli import LookupMethod
@@ -33,9 +34,9 @@ def forecast_cmd(
     preset: Optional[str] = typer.Option(None, "--preset", help="Vehicle preset (paper-car, the default)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="vehicle.json (data contract section 3) instead of a preset."),
     schedule: Optional[Path] = typer.Option(None, "--schedule", help="Ratio schedule CSV (vehicle_speed_kmh, throttle_pct, input_speed_rpm)."),
-    processed: Path = typer.Option(Path("processed"), "--processed", help="Processed root with the map artefacts."),
-    campaign: Optional[str] = typer.Option(None, "--campaign", help="Campaign whose map to use (default: paper-sample, else the only one)."),
-    version: str = typer.Option("latest", "--map-version", help="Map artefact version."),
+    processed: Path = PROCESSED,
+    campaign: Optional[str] = CAMPAIGN,
+    version: str = MAP_VERSION,
     method: LookupMethod = typer.Option("piecewise", "--method", help="Map lookup: piecewise (Eq. 45) or interpolated."),
     all_: bool = typer.Option(False, "--all", help="Every condition of the paper's Tables 4 and 5, against the drum tests."),
     calibrate: bool = typer.Option(True, "--calibrate/--no-calibrate", help="With --all: fit the one fuel-map factor on const90 cruise."),
@@ -112,9 +113,9 @@ def _table_text(t: dict) -> str:
 def variogram_cmd(
     preset: Optional[str] = typer.Option(None, "--preset", help="Vehicle preset (paper-car, the default)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="vehicle.json instead of a preset."),
-    processed: Path = typer.Option(Path("processed"), "--processed", help="Processed root with the map artefacts."),
-    campaign: Optional[str] = typer.Option(None, "--campaign", help="Campaign whose CVT map to use."),
-    version: str = typer.Option("latest", "--map-version", help="Map artefact version."),
+    processed: Path = PROCESSED,
+    campaign: Optional[str] = CAMPAIGN,
+    version: str = MAP_VERSION,
     out: Path = typer.Option(Path("processed/variogram.csv"), "--out", help="CSV to write (the contract's cvt_schedule format)."),
     as_json: bool = typer.Option(False, "--json", help="Print the table as one JSON object on stdout."),
 ) -> None:
