@@ -11,33 +11,16 @@ with :func:`get_cycle`::
     >>> round(c.phase("low").distance_km, 3)
     3.095
 
-Bundled cycles (files and provenance in ``benchkit/data/cycles/PROVENANCE.md``):
-
-``nedc``, ``udc``, ``eudc``
-    NEDC from the JRC CO2MPAS breakpoints, CVT profile (no gear-change holds), 1 Hz; phases
-    ``udc`` (four ECE-15 repeats, 0..780 s) and ``eudc`` (780..1180 s). ``udc`` and ``eudc``
-    are those phases on their own, starting at 0 s.
-``udds``
-    EPA Urban Dynamometer Driving Schedule (FTP-72, LA-4), 1369 s; phases ``bag1``
-    (0..505 s, cold transient) and ``bag2`` (505..1369 s, stabilised).
-``ftp75``
-    EPA FTP-75: UDDS then bag 3 = the first 505 s again (hot start), 1874 s; phases ``bag1``,
-    ``bag2``, ``bag3`` (1369..1874 s). The 10-minute engine-off soak between bags 2 and 3 is
-    *not* part of the trace: bag 3 follows bag 2 directly. A simulation that wants the
-    hot-start effect must model it (e.g. engine temperature), and the FTP composite weights
-    the cold-start (bags 1 + 2) and hot-start (bags 3 + 2) results 0.43 / 0.57.
-``hwfet``
-    EPA Highway Fuel Economy Test, 765 s.
-``us06``
-    EPA US06 supplemental FTP (high speed, hard accelerations), 600 s.
-``wltc``
-    WLTC class 3b (UNECE GTR 15), 1800 s; phases ``low`` (0..589 s), ``medium``
-    (589..1022 s), ``high`` (1022..1477 s), ``extra_high`` (1477..1800 s).
-``const60``, ``const90``, ``const120``, and ``const<v>`` for any integer v [km/h]
-    Constant speed in the manner of GB/T 12545.1: the car is already at the speed when the
-    measurement starts and holds it, so there is no ramp. benchkit uses 600 s at that speed
-    (a choice of benchkit's, not the standard's; at steady state the fuel per distance does
-    not depend on the length).
+The bundled cycles, their phases (bags), weights and sources are listed once, in the data
+manifest ``benchkit/data/cycles/cycles.json`` beside the CSVs (byte-level provenance in
+``PROVENANCE.md`` there): ``nedc`` (JRC CO2MPAS breakpoints, CVT profile; phases ``udc``,
+``eudc``), ``udc``, ``eudc``, ``hwfet``, ``udds`` (``bag1``, ``bag2``), ``ftp75`` (UDDS then bag 1
+again as hot-start ``bag3``; the engine-off soak is not in the trace; composite weights
+:data:`FTP75_WEIGHTS`), ``us06``, ``wltc`` (class 3b: ``low``, ``medium``, ``high``,
+``extra_high``), and ``const<v>`` for any integer v [km/h]: constant speed in the manner of GB/T
+12545.1 (already at speed when the measurement starts, no ramp), for
+:data:`CONST_DURATION_S` (benchkit's choice; at steady state the fuel per distance does not depend
+on the length).
 
 ``get_cycle`` also takes the path of a user CSV (see :func:`read_cycle_csv`).
 """
@@ -69,10 +52,19 @@ __all__ = [
     "register_cycle",
 ]
 
+
+
+def _manifest() -> dict:
+    import json
+
+    return json.loads((resources.files("benchkit.data") / "cycles" / "cycles.json").read_text(encoding="utf-8"))
+
+
+_MANIFEST = _manifest()
 #: duration [s] of the constant-speed cycles (``const<v>``)
-CONST_DURATION_S = 600.0
+CONST_DURATION_S = float(_MANIFEST["constant"]["duration_s"])
 #: EPA FTP-75 composite weights of the cold-start and hot-start tests [-]
-FTP75_WEIGHTS = {"cold": 0.43, "hot": 0.57}
+FTP75_WEIGHTS = dict(_MANIFEST["cycles"]["ftp75"]["weights"])
 #: largest |grade| [rise/run] a user CSV may give; larger values are most likely percent
 MAX_ABS_GRADE = 0.5
 
@@ -540,7 +532,7 @@ def get_cycle(name: str | Path) -> Cycle:
 
 # -- bundled cycles ------------------------------------------------------------------------
 
-_FASTSIM_SOURCE = "NREL FASTSim bundled cycle file {file} (Apache-2.0; public regulatory data)"
+_FASTSIM_SOURCE = _MANIFEST["fastsim_source"]
 
 
 def _data_file(name: str):
@@ -581,83 +573,44 @@ def _nedc_breakpoints(file: str) -> tuple[np.ndarray, np.ndarray, dict[str, tupl
     return t[keep], v[keep], spans
 
 
-@register_cycle("nedc")
-def _nedc() -> Cycle:
-    """NEDC (UNECE R83 / R101), CVT profile: 4 x ECE-15 (UDC) + EUDC, 1180 s, sampled at 1 Hz."""
-    file = "nedc_cvt_breakpoints.csv"
-    bt, bv, spans = _nedc_breakpoints(file)
-    t = np.arange(bt[0], bt[-1] + 0.5, 1.0)
-    ece = [span for s, span in spans.items() if s.upper().startswith("ECE")]
-    phases = {"udc": (min(a for a, _ in ece), max(b for _, b in ece)), "eudc": spans["EUDC"]}
-    return Cycle(name="nedc", time_s=t, speed_kmh=np.interp(t, bt, bv), phases=phases,
-                 source=f"JRC CO2MPAS-TA NEDC breakpoints, CVT profile without gear-change holds "
-                        f"(EUPL; UNECE R83/R101), benchkit/data/cycles/{file}, linear, 1 Hz")
+def _from_manifest(name: str, entry: dict) -> Cycle:
+    """A bundled cycle as the manifest describes it."""
+    if "phase_of" in entry:
+        parent, phase = entry["phase_of"]
+        return replace(get_cycle(parent).phase(phase), name=name)
+    if "concat" in entry:
+        parts = [(get_cycle(p[0]) if len(p) == 2 and p[1] is None else get_cycle(p[0]).phase(p[1]),
+                  p[-1] if len(p) == 3 else None) for p in entry["concat"]]
+        src = entry["source"].format(udds_source=get_cycle("udds").source)
+        return _concat(name, parts, source=src)
+    file = entry["file"]
+    if entry["format"] == "breakpoints":
+        bt, bv, spans = _nedc_breakpoints(file)
+        t = np.arange(bt[0], bt[-1] + 0.5, 1.0)
+        phases = {}
+        for pname, prefix in entry["phases_from_segments"].items():
+            hit = [span for seg, span in spans.items() if seg.upper().startswith(prefix.upper())]
+            phases[pname] = (min(a for a, _ in hit), max(b for _, b in hit))
+        return Cycle(name=name, time_s=t, speed_kmh=np.interp(t, bt, bv), phases=phases,
+                     source=entry["source"].format(file=file))
+    phases = {p: (float(a), float(b)) for p, (a, b) in entry.get("phases", {}).items()}
+    return replace(_fastsim(file), name=name, phases=phases)
 
 
-@register_cycle("udc")
-def _udc() -> Cycle:
-    """UDC: the four ECE-15 repeats of the NEDC, 780 s."""
-    return replace(_nedc().phase("udc"), name="udc")
+for _name, _entry in _MANIFEST["cycles"].items():
+    register_cycle(_name)(lambda n=_name, e=_entry: _from_manifest(n, e))
 
-
-@register_cycle("eudc")
-def _eudc() -> Cycle:
-    """EUDC: the extra-urban part of the NEDC, 400 s, re-timed to start at 0 s."""
-    return replace(_nedc().phase("eudc"), name="eudc")
-
-
-@register_cycle("hwfet")
-def _hwfet() -> Cycle:
-    """EPA Highway Fuel Economy Test, 765 s."""
-    return replace(_fastsim("hwfet.csv"), name="hwfet")
-
-
-@register_cycle("udds")
-def _udds() -> Cycle:
-    """EPA UDDS (FTP-72, LA-4), 1369 s; bag 1 0..505 s (cold transient), bag 2 505..1369 s."""
-    return replace(_fastsim("udds.csv"), name="udds", phases={"bag1": (0.0, 505.0), "bag2": (505.0, 1369.0)})
-
-
-@register_cycle("ftp75")
-def _ftp75() -> Cycle:
-    """EPA FTP-75: UDDS followed by bag 3 = bag 1 again (hot start), 1874 s.
-
-    The 10-minute engine-off soak before bag 3 is not in the trace. EPA weights the cold-start
-    and hot-start tests 0.43 / 0.57 (:data:`FTP75_WEIGHTS`).
-    """
-    udds = _udds()
-    return _concat("ftp75", [(udds, None), (udds.phase("bag1"), "bag3")],
-                   source=f"EPA FTP-75 = UDDS + bag 1 again as bag 3 (hot start; the 10-min engine-off "
-                          f"soak before bag 3 is not in the trace; composite weights cold/hot "
-                          f"{FTP75_WEIGHTS['cold']}/{FTP75_WEIGHTS['hot']}); {udds.source}")
-
-
-@register_cycle("us06")
-def _us06() -> Cycle:
-    """EPA US06 supplemental FTP, 600 s."""
-    return replace(_fastsim("us06.csv"), name="us06")
-
-
-#: WLTC class 3b phase boundaries [s] (UNECE GTR 15)
-WLTC_3B_PHASES = {"low": (0.0, 589.0), "medium": (589.0, 1022.0), "high": (1022.0, 1477.0),
-                  "extra_high": (1477.0, 1800.0)}
-
-
-@register_cycle("wltc")
-def _wltc() -> Cycle:
-    """WLTC class 3b (UNECE GTR 15), 1800 s; phases low, medium, high, extra_high."""
-    return replace(_fastsim("wltc_3b.csv"), name="wltc", phases=dict(WLTC_3B_PHASES))
+#: WLTC class 3b phase boundaries [s] (UNECE GTR 15), from the manifest
+WLTC_3B_PHASES = {p: (float(a), float(b)) for p, (a, b) in _MANIFEST["cycles"]["wltc"]["phases"].items()}
 
 
 def _constant(speed_kmh: int) -> Cycle:
     """Constant ``speed_kmh`` for :data:`CONST_DURATION_S`, already at speed at 0 s, 1 Hz."""
     t = np.arange(0.0, CONST_DURATION_S + 0.5, 1.0)
     return Cycle(name=f"const{speed_kmh}", time_s=t, speed_kmh=np.full_like(t, float(speed_kmh)),
-                 source=f"constant {speed_kmh} km/h for {CONST_DURATION_S:g} s, no ramp (in the manner "
-                        f"of GB/T 12545.1: the car is at the speed when the measurement starts; the "
-                        f"duration is benchkit's choice)")
+                 source=_MANIFEST["constant"]["source"].format(speed=speed_kmh, duration=CONST_DURATION_S))
 
 
-for _v in (60, 90, 120):
+for _v in _MANIFEST["constant"]["speeds_kmh"]:
     register_cycle(f"const{_v}")(lambda v=_v: _constant(v))
-del _v
+del _v, _name, _entry
