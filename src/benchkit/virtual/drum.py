@@ -1,58 +1,58 @@
-"""The virtual drum test: the car counterpart of the virtual rig.
+"""The virtual drum test: an independent car on a chassis dynamometer, writing data-contract folders.
 
-It drives the paper's test car over the requested conditions with benchkit's forward model,
-but with *truth* components in place of benchkit's assumptions, and writes a drum folder in the
-data-contract format (section 2): ``vehicle.json`` (the nominal car, what a user would hand
-in), ``tests.csv`` and CAN-style logs at 10 Hz. Hidden effects can be switched on and sized;
-with every size 0 the car is the nominal car with the physical CVT of the virtual rig
-(``virtual.truth.PaperLikeTruth``, the unit the bench campaign measured).
+The car (``benchkit.virtual.car``), its simulation (``drum_sim``), driver (``drum_driver``),
+CVT loss (``cvt_loss``: the virtual rig's physical unit, ``truth.PaperLikeTruth``) and cycle
+reader (``drum_cycles``) share no code with benchkit's forward model: this package imports
+nothing from ``benchkit.sim``, ``benchkit.maps``, ``benchkit.diagnose`` or ``benchkit.reduce``
+(``tests/virtual`` enforces it). A folder (data contract section 2) holds ``vehicle.json`` with
+the car's stated numbers and its ``engine_fuel_map.csv``, ``engine_full_load.csv`` and
+``cvt_schedule.csv`` (the TCU's table over vehicle speed and throttle, Eq. 46), ``tests.csv``
+and CAN-style logs at 10 Hz with sensor noise.
 
-Effects, each in a form that differs from what a model extension would fit:
+Hidden effects (size 0: off), each in a form unlike the extension ``benchkit diagnose`` fits:
 
-``oil_temperature`` (size s)
-    loss = L(80 °C) + s (L(theta) - L(80 °C)), with L(theta) the truth's viscosity law and theta
-    from a lumped oil model warming from each test's start temperature (69..85 °C); the bench
-    measured at 80 °C. s = 1 is the physical coupling, larger s a CVT more sensitive to it.
-``ratio_tracking`` (size r)
-    the TCU's target input speed is the variogram's times (1 + r g(u)), g = 1 up to 60 km/h
-    fading to 0.5 at 120 km/h: the real schedule differs from the generated one.
-``speed_interpolation`` (size k)
-    loss = L(n) + k (L(n) - L(n_band)): the speed dependence between the bench's speeds is
-    amplified; it vanishes at the measured band speeds, so the bench map is unchanged.
-``engine_map`` (size b)
-    the real engine burns fuel (1 + b w(T)), w = 1.5 - T/T_top clipped to 0.5..1.5: more bias
-    at low load.
-``road_load`` (size e)
-    the real road load is (1 + e) F_nominal(u) + e f0 sqrt(u / 50 km/h): a term outside the
-    polynomial of ``vehicle.json``.
+``oil_temperature`` (s)
+    CVT loss L(80 °C) + s (L(theta) - L(80 °C)) with the truth's viscosity law and the car's own
+    lumped oil model warming from each test's start temperature (69..85 °C); s = 1 is the
+    physical coupling. With s = 0 the unit loses what the bench measured at 80 °C.
+``ratio_tracking`` (r)
+    the TCU runs a table other than the one written to ``cvt_schedule.csv``: its target input
+    speed is the written one x (1 + r g(u)), g = 1 up to 60 km/h falling to 0.5 at 120 km/h.
+``speed_interpolation`` (k)
+    loss L(n) + k (L(n) - L(n_band)): the truth's continuous speed law amplified between the
+    bench speeds, zero at them (the bench map is unchanged).
+``engine_map`` (b)
+    the real engine burns fuel x (1 + b w(n)), w = 1.6 - n / 4000 r/min clipped to 0.5..1.5:
+    more at low engine speed, whatever the load.
+``road_load`` (e)
+    the real road load (1 + e) F(u) + e f0 sqrt(u / 50 km/h): a term outside the polynomial of
+    ``vehicle.json``.
 
-The truth (effects, per test the true fuel with and without each effect) goes to
-``virtual_truth.json``, which ``benchkit diagnose`` never reads.
+``virtual_truth.json`` (never read by ``benchkit diagnose``) keeps the effects and, per test,
+the noise-free fuel consumption with the effects and without them (the same test driven by the
+nominal car from the same oil start temperature).
 """
 
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from benchkit.io.atomic import staged_folder
-from benchkit.sim.cycles import get_cycle
-from benchkit.sim.loop import simulate
-from benchkit.sim.model import Driveline
-from benchkit.sim.oil import ThermalOil
-from benchkit.sim.presets import paper_car, write_paper_car
-from benchkit.sim.road import RoadLoad
-from benchkit.sim.schedule import SpeedSchedule
-from benchkit.virtual.truth import PaperLikeTruth
+from benchkit.virtual import car as C
+from benchkit.virtual.cvt_loss import BENCH_OIL_C, BENCH_SPEEDS_RPM, CvtLoss
+from benchkit.virtual.drum_cycles import trace
+from benchkit.virtual.drum_sim import CarTruth, Run, real_tcu, simulate
 
-BENCH_SPEEDS_RPM = (1000.0, 1500.0, 2000.0, 2500.0, 3000.0)
-BENCH_OIL_C = 80.0
+__all__ = ["BENCH_OIL_C", "BENCH_SPEEDS_RPM", "EFFECTS", "PAPER_CONDITIONS", "STANDSTILL_MODES", "DrumConfig",
+           "DrumEffects", "car_truth", "write_drum_folder"]
+
 EFFECTS = ("oil_temperature", "ratio_tracking", "speed_interpolation", "engine_map", "road_load")
+STANDSTILL_MODES = ("drive", "neutral")
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class DrumEffects:
     engine_map: float = 0.0
     road_load: float = 0.0
 
-    def only(self, name: str) -> "DrumEffects":
+    def only(self, name: str) -> DrumEffects:
         return DrumEffects(**{name: getattr(self, name)})
 
 
@@ -76,121 +76,111 @@ PAPER_CONDITIONS = (("nedc", "driver"), ("hwfet", "driver"), ("const60", "cruise
 
 @dataclass(frozen=True)
 class DrumConfig:
+    """One drum folder: the hidden effects, the tests, the seed and the sensor noise.
+
+    ``standstill`` is what the car does standing with the brake held, written to
+    ``vehicle.json`` (contract section 3): ``drive`` (the converter stalls against the held
+    car, the contract's default) or ``neutral`` (the forward clutch opens and the engine idles
+    against ``standstill_drag_nm`` [N·m] at the pump).
+    """
+
     effects: DrumEffects = field(default_factory=DrumEffects)
     conditions: tuple[tuple[str, str], ...] = PAPER_CONDITIONS
     seed: int = 7
     oil_start_c: tuple[float, float] = (69.0, 85.0)  # uniform range of a test's start temperature
     fuel_noise_rel: float = 0.01  # CAN fuel-rate noise, relative standard deviation per sample
     torque_noise_nm: float = 1.0
+    standstill: str = "drive"
+    standstill_drag_nm: float = 5.0
+
+    def __post_init__(self):
+        if self.standstill not in STANDSTILL_MODES:
+            raise ValueError(f"standstill must be one of {STANDSTILL_MODES}, not {self.standstill!r}")
+
+    @property
+    def standstill_doc(self) -> dict:
+        if self.standstill == "neutral":
+            return {"mode": "neutral", "drag_torque_nm": self.standstill_drag_nm}
+        return {"mode": "drive"}
 
 
-def _band_speed(n):
-    edges = [(a + b) / 2 for a, b in zip(BENCH_SPEEDS_RPM, BENCH_SPEEDS_RPM[1:])]
-    return np.asarray(BENCH_SPEEDS_RPM)[np.searchsorted(edges, np.asarray(n, dtype=float), side="left")]
+def car_truth(effects: DrumEffects, cfg: DrumConfig | None = None) -> CarTruth:
+    """The car with ``effects`` (its TCU runs :func:`drum_sim.real_tcu` of the written table)."""
+    cfg = cfg or DrumConfig()
+    return CarTruth(engine=C.build_engine(), tcu=real_tcu(C.tcu_table(), effects.ratio_tracking),
+                    loss=CvtLoss(effects.oil_temperature, effects.speed_interpolation), engine_bias=effects.engine_map,
+                    road_error=effects.road_load, standstill_mode=cfg.standstill,
+                    standstill_drag_nm=cfg.standstill_drag_nm)
 
 
-def truth_cvt_loss(effects: DrumEffects):
-    """The truth loss (ratio, input speed, input torque, oil °C) -> N·m, arrays or scalars."""
-    truth = PaperLikeTruth()
-
-    def at(ratio, n, t, oil_c):
-        a = np.maximum(np.abs(t), 0.5)
-        return a * (1.0 - truth.efficiency(ratio, np.maximum(n, 1.0), a, oil_c))
-
-    def loss(ratio, n, t, oil_c=BENCH_OIL_C):
-        base = at(ratio, n, t, BENCH_OIL_C)
-        if effects.oil_temperature:
-            base = base + effects.oil_temperature * (at(ratio, n, t, np.asarray(oil_c, dtype=float)) - base)
-        if effects.speed_interpolation:
-            base = base + effects.speed_interpolation * (base - at(ratio, _band_speed(n), t, BENCH_OIL_C))
-        out = np.maximum(base, 0.0)
-        return float(out) if np.ndim(out) == 0 else out
-
-    return loss
+def drive(car: CarTruth, condition: str, mode: str, oil_start_c: float) -> Run:
+    """One test of ``condition`` in ``mode`` (noise-free)."""
+    t, v = trace(condition)
+    return simulate(car, t, v, mode, oil_start_c, const=condition.strip().lower().startswith("const"))
 
 
-@dataclass(frozen=True)
-class TruthRoadLoad(RoadLoad):
-    """(1 + e) F_nominal(u) + e f0 sqrt(u / 50 km/h) [N]."""
-
-    error: float = 0.0
-
-    def force(self, speed_mps: float, grade: float = 0.0, mass_kg: float = 0.0) -> float:
-        f = super().force(speed_mps, 0.0, mass_kg)
-        if speed_mps > 0.0 and self.error:
-            f = (1.0 + self.error) * f + self.error * self.f0_n * math.sqrt(speed_mps * 3.6 / 50.0)
-        return f + 9.8 * mass_kg * grade
-
-
-def truth_driveline(effects: DrumEffects) -> Driveline:
-    """The paper car as it really is in this virtual world."""
-    loss = truth_cvt_loss(effects)
-    nominal = truth_cvt_loss(DrumEffects())
-    # its TCU was calibrated on the nominal unit: the economic variogram of the CVT without the
-    # hidden effects (so an effect on the loss does not also move the schedule)
-    car = paper_car(lambda r, n, t: nominal(r, n, t, BENCH_OIL_C))
-    sch = car.schedule
-    if effects.ratio_tracking:
-        g = [1.0 if v <= 60 else max(0.5, 1.0 - 0.5 * (v - 60) / 60) for v in sch.vehicle_speeds_kmh]
-        z = [[n * (1.0 + effects.ratio_tracking * gv) for n in row] for row, gv in zip(sch.input_speed_rpm, g)]
-        car.schedule = SpeedSchedule(sch.vehicle_speeds_kmh, sch.throttles_pct, z, source="virtual TCU")
-    if effects.engine_map:
-        e = car.engine
-        t_top = max(e.max_torque_nm)
-        z = [[f * (1.0 + effects.engine_map * min(1.5, max(0.5, 1.5 - t / t_top))) for f, t in zip(row, e.fuel_torques_nm)]
-             for row in e.fuel_g_per_s]
-        car = replace(car, engine=replace(e, fuel_g_per_s=z))
-    if effects.road_load:
-        r = car.road
-        car = replace(car, road=TruthRoadLoad(r.f0_n, r.f1_n_per_kmh, r.f2_n_per_kmh2, error=effects.road_load))
-    # the real car's thermal behaviour: not benchkit's default oil model
-    oil = ThermalOil(heat_capacity_j_per_k=12_000.0, warmer_w_per_k=30.0, cooler_w_per_k=18.0,
-                     cooler_open_w_per_k=70.0, thermostat_c=98.0)
-    return replace(car, cvt_loss_oil=loss, oil=oil)
-
-
-def _log(series: pd.DataFrame, rng: np.random.Generator, cfg: DrumConfig) -> pd.DataFrame:
-    s = series
-    n = len(s)
-    v = s["vehicle_speed_kmh"].to_numpy()
+def _noisy(log: dict, rng: np.random.Generator, cfg: DrumConfig) -> pd.DataFrame:
+    n = len(log["time_s"])
+    v = log["vehicle_speed_kmh"]
     return pd.DataFrame({
-        "time_s": np.round(s["time_s"].to_numpy(), 3),
+        "time_s": np.round(log["time_s"], 3),
         "vehicle_speed_kmh": np.round(np.maximum(v + rng.normal(0, 0.05, n), 0.0), 3),
-        "engine_speed_rpm": np.round(np.maximum(s["engine_speed_rpm"].to_numpy() + rng.normal(0, 2.0, n), 0.0), 1),
-        "engine_torque_nm": np.round(s["engine_torque_nm"].to_numpy() + rng.normal(0, cfg.torque_noise_nm, n), 2),
-        "throttle_pct": np.round(np.clip(s["throttle_pct"].to_numpy(), 0, 100), 2),
-        "cvt_ratio": np.round(s["ratio"].to_numpy(), 4),
-        "oil_temp_c": np.round(s["oil_temp_c"].to_numpy() + rng.normal(0, 0.1, n), 2),
-        "fuel_rate_lph": np.round(np.maximum(s["fuel_rate_lph"].to_numpy() * rng.normal(1.0, cfg.fuel_noise_rel, n), 0.0), 4),
-        "tcc_locked": s["tcc_locked"].astype(int).to_numpy(),
-        "distance_km": np.round(np.concatenate([[0.0], np.cumsum(np.diff(s["time_s"]) * (v[1:] + v[:-1]) / 2 / 3600)]), 5),
+        "engine_speed_rpm": np.round(np.maximum(log["engine_speed_rpm"] + rng.normal(0, 2.0, n), 0.0), 1),
+        "engine_torque_nm": np.round(log["engine_torque_nm"] + rng.normal(0, cfg.torque_noise_nm, n), 2),
+        "throttle_pct": np.round(np.clip(log["throttle_pct"], 0, 100), 2),
+        "cvt_ratio": np.round(log["cvt_ratio"], 4),
+        "oil_temp_c": np.round(log["oil_temp_c"] + rng.normal(0, 0.1, n), 2),
+        "fuel_rate_lph": np.round(np.maximum(log["fuel_rate_lph"] * rng.normal(1.0, cfg.fuel_noise_rel, n), 0.0), 4),
+        "tcc_locked": log["tcc_locked"].astype(int),
+        "distance_km": np.round(log["distance_km"], 5),
     })
+
+
+def _measured_l_per_100km(log: dict) -> float:
+    """The contract's measure (section 2) on the noise-free log: trapezoid of fuel over the last distance."""
+    fuel_l = float(np.trapezoid(log["fuel_rate_lph"], log["time_s"])) / 3600.0
+    return 100.0 * fuel_l / float(log["distance_km"][-1])
+
+
+def write_car(folder: Path, cfg: DrumConfig) -> None:
+    """``vehicle.json`` and the files it names, from ``benchkit.virtual.car``'s numbers."""
+    fuel_csv, full_csv = C.engine_csvs(C.build_engine())
+    (folder / "engine_fuel_map.csv").write_text(fuel_csv)
+    (folder / "engine_full_load.csv").write_text(full_csv)
+    (folder / "cvt_schedule.csv").write_text(C.schedule_csv(C.tcu_table()))
+    (folder / "vehicle.json").write_text(json.dumps(C.vehicle_doc(cfg.standstill_doc), indent=2) + "\n")
 
 
 def write_drum_folder(cfg: DrumConfig, folder: str | Path, *, overwrite: bool = False) -> dict:
     """Write a drum folder for ``cfg`` (assembled beside it, then renamed into place)."""
     folder = Path(folder)
+    for cond, mode in cfg.conditions:  # fail before any work on a condition the drum cannot drive
+        trace(cond)
+        if mode not in ("driver", "cruise"):
+            raise ValueError(f"unknown drive mode '{mode}'; choose driver or cruise")
     with staged_folder(folder, overwrite=overwrite, what="drum folder") as tmp:
         (tmp / "tests").mkdir()
-        write_paper_car(tmp)
+        write_car(tmp, cfg)
         rng = np.random.default_rng(cfg.seed)
-        car = truth_driveline(cfg.effects)
-        clean = truth_driveline(DrumEffects())
+        car = car_truth(cfg.effects, cfg)
+        any_effect = any(getattr(cfg.effects, e) for e in EFFECTS)
+        clean = car_truth(DrumEffects(), cfg) if any_effect else car
         rows, truth = [], []
         for k, (cond, mode) in enumerate(cfg.conditions):
             start = float(rng.uniform(*cfg.oil_start_c))
-            cyc = get_cycle(cond)
-            r = simulate(replace(car, oil=replace(car.oil, initial_c=start)), cyc, mode)
-            r0 = simulate(replace(clean, oil=replace(clean.oil, initial_c=start)), cyc, mode)
+            r = drive(car, cond, mode, start)
+            r0 = drive(clean, cond, mode, start) if any_effect else r
             name = f"tests/{cond}_{mode}_{k + 1}.csv"
-            _log(r.series, rng, cfg).to_csv(tmp / name, index=False)
-            rows.append({"file": name, "condition": cond, "mode": mode, "repeat": 1 + sum(1 for x in rows
-                                                                                    if (x["condition"], x["mode"]) == (cond, mode))})
+            _noisy(r.log, rng, cfg).to_csv(tmp / name, index=False)
+            rows.append({"file": name, "condition": cond, "mode": mode,
+                         "repeat": 1 + sum(1 for x in rows if (x["condition"], x["mode"]) == (cond, mode))})
+            with_, without = _measured_l_per_100km(r.log), _measured_l_per_100km(r0.log)
             truth.append({"file": name, "condition": cond, "mode": mode, "oil_start_c": start,
-                          "l_per_100km": r.l_per_100km, "l_per_100km_without_effects": r0.l_per_100km,
-                          "effect_pct": 100.0 * (r.l_per_100km - r0.l_per_100km) / r0.l_per_100km,
-                          "oil_temp_range_c": [float(r.series["oil_temp_c"].min()), float(r.series["oil_temp_c"].max())]})
+                          "l_per_100km": with_, "l_per_100km_without_effects": without,
+                          "effect_pct": 100.0 * (with_ - without) / without,
+                          "oil_temp_range_c": [float(r.log["oil_temp_c"].min()), float(r.log["oil_temp_c"].max())]})
         pd.DataFrame(rows).to_csv(tmp / "tests.csv", index=False)
-        (tmp / "virtual_truth.json").write_text(json.dumps({"effects": asdict(cfg.effects), "seed": cfg.seed,
-                                                            "tests": truth}, indent=2) + "\n")
+        (tmp / "virtual_truth.json").write_text(json.dumps({
+            "effects": asdict(cfg.effects), "seed": cfg.seed, "standstill": cfg.standstill_doc,
+            "drum": "benchkit.virtual independent car (no benchkit.sim code)", "tests": truth}, indent=2) + "\n")
     return {"path": str(folder), "tests": len(rows), "effects": asdict(cfg.effects), "truth": truth}
