@@ -80,6 +80,8 @@ def sample_drum(
     effect: list[str] = typer.Option([], "--effect", help="Hidden effect NAME=SIZE, repeatable: oil_temperature, "
                                                           "ratio_tracking, speed_interpolation, engine_map, road_load."),
     seed: int = typer.Option(7, "--seed", help="Random seed."),
+    standstill: str = typer.Option("drive", "--standstill", help="Standing with the brake held: 'drive' (the "
+                                   "converter stalls) or 'neutral' (neutral-idle control, 5 N·m drag)."),
     force: bool = typer.Option(False, "--force", help="Replace an existing folder."),
     if_missing: bool = typer.Option(False, "--if-missing", help="Do nothing (exit 0) when the folder exists."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
@@ -87,6 +89,7 @@ def sample_drum(
     """Write a virtual drum-test folder (data contract section 2) with optional hidden effects."""
     from benchkit.virtual.drum import (
         EFFECTS,
+        STANDSTILL_MODES,
         DrumConfig,
         DrumEffects,
         write_drum_folder,
@@ -101,13 +104,16 @@ def sample_drum(
             sizes[name] = float(size)
         except ValueError:
             _fail(f"effect '{e}': the size after '=' must be a number", 2)
+    if standstill not in STANDSTILL_MODES:
+        _fail(f"--standstill must be one of {', '.join(STANDSTILL_MODES)}, not '{standstill}'", 2)
     if out.exists() and if_missing and not force:
         _err(f"{out} exists; left as it is")
         if as_json:
             _emit_json({"path": str(out), "written": False})
         return
     try:
-        res = write_drum_folder(DrumConfig(effects=DrumEffects(**sizes), seed=seed), out, overwrite=force)
+        res = write_drum_folder(DrumConfig(effects=DrumEffects(**sizes), seed=seed, standstill=standstill), out,
+                                overwrite=force)
     except FileExistsError as exc:
         _fail(exc, 1)
     _err(f"wrote {res['tests']} drum tests to {out} (effects: {sizes or 'none'})")

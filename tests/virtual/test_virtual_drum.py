@@ -293,3 +293,6 @@ def test_sample_drum_command(tmp_path):
     assert all(t["effect_pct"] > 3.0 for t in out["truth"])  # a 5 % fuel bias shows as > 3 % everywhere
     bad = CliRunner().invoke(app, ["sample-drum", "--out", str(tmp_path / "e"), "--effect", "gremlins=1"])
     assert bad.exit_code == 2 and "unknown effect" in bad.stderr
+    bad = CliRunner().invoke(app, ["sample-drum", "--out", str(tmp_path / "f"), "--standstill", "park"])
+    assert bad.exit_code == 2 and "--standstill must be one of drive, neutral" in bad.stderr
+    assert not (tmp_path / "f").exists()
