@@ -267,7 +267,7 @@ def simulate(car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str
             alpha_drive = alpha_idle if per_nm <= 0.0 else max(alpha_for(f_req / per_nm + t_acc, n_e), alpha_idle)
             f_least = tt * g * EFFICIENCY_BELIEF if alpha_drive <= alpha_idle else -math.inf
         brake = max(0.0, f_least - f_req) if not holding else 0.0
-        alpha_new = alpha_drive
+        alpha_new = round(alpha_drive, 2)  # the throttle position at its sensor resolution, as logged
         # --- TCU (Eq. 46, 4, 16): the previous step's throttle, filtered
         alpha_f += (alpha - alpha_f) * DT_S / THROTTLE_FILTER_S
         alpha = alpha_new
