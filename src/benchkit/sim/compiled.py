@@ -135,7 +135,8 @@ def model_inputs(m: Driveline, mode: str) -> tuple:
     st = m.standstill
     veh = VehicleIn(float(m.wheel_radius_m), float(m.j_cvt_output_kgm2), float(m.n_wheels), float(m.j_wheel_kgm2),
                     float(m.j_engine_kgm2), float(m.j_cvt_input_kgm2), float(m.tcc_lock_kmh), float(m.tcc_unlock_kmh),
-                    float(m.ratio_rate_per_s), float(m.peak_power_w()), float(m.peak_torque_nm()),
+                    float(m.ratio_rate_per_s), float(m.ratio_time_constant_s), float(m.throttle_filter_s),
+                    float(m.peak_power_w()), float(m.peak_torque_nm()),
                     float(m.fuel_density_kg_per_l), 1.0 if st.mode == "neutral" else 0.0, float(st.drag_torque_nm))
     drv = DriverIn(float(p.kp_per_s), float(p.ki_per_s2), float(p.integral_limit_mps_s), float(p.force_rate_n_per_s))
     eng = EngineIn(*e.throttle_table(), f(a[:, 0]), f(a[:, 1]), f(e.fuel_speeds_rpm, dtype=float), f(e.fuel_torques_nm, dtype=float),
@@ -235,7 +236,7 @@ def warm_up() -> None:
     z1 = np.zeros(2)
     grid = np.ones((2, 2))
     par = np.array([[1000.0, 4.0, 0.5, 2.5, 0.0, 1.0, 100.0, 0.0, 0.03]])
-    veh = VehicleIn(0.3, 0.1, 4.0, 1.0, 0.2, 0.05, 20.0, 15.0, 1.0, 1e5, 200.0, 0.745, 0.0, 0.0)
+    veh = VehicleIn(0.3, 0.1, 4.0, 1.0, 0.2, 0.05, 20.0, 15.0, 1.0, 1.0, 0.5, 1e5, 200.0, 0.745, 0.0, 0.0)
     drv = DriverIn(0.8, 0.08, 3.0, math.inf)
     ax = np.array([0.0, 6000.0])
     cyc = CycleIn(0.1, z1, z1, z1, z1, z1 - 2.0, z1 + 2.0)

@@ -136,7 +136,7 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
     outside = 0
     dist, s_prev = 0.0, 0.0
     v = v_ref_all[0]
-    throttle_prev = 0.0
+    throttle_seen = 0.0  # the throttle as the TCU reads it: its last sample, first-order filtered
     ratio = ratio_for_speed(bilinear(sch_v, sch_a, sch_n, v * 3.6, 0.0) * n_scale, v * 3.6, r, i0, r_lo, r_hi)
     locked = v * 3.6 >= veh.tcc_lock_kmh
     w_e = max(v * ratio * i0 / r, idle_w) if locked else idle_w
@@ -161,11 +161,13 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
         first = False
         f_avail = min(f_full_power / max(v, 1.0), f_full_torque)
         pedal = min(100.0, max(0.0, 100.0 * f_dem / f_avail))
-        # --- ratio schedule i(u_a, alpha) (Eq. 46, 4, 16), rate limited
-        alpha = pedal if sch.by_pedal else throttle_prev
+        # --- ratio schedule i(u_a, alpha) (Eq. 46, 4, 16): the TCU's filtered throttle of the last
+        # step, the ratio following its target first-order, rate limited
+        alpha = pedal if sch.by_pedal else throttle_seen
         target = ratio_for_speed(bilinear(sch_v, sch_a, sch_n, v_kmh, alpha) * n_scale, v_kmh, r, i0, r_lo, r_hi)
         step = veh.ratio_rate_per_s * dt
-        new_ratio = ratio + max(-step, min(step, target - ratio))
+        move = (target - ratio) * min(1.0, dt / veh.ratio_time_constant_s) if veh.ratio_time_constant_s > 0 else target - ratio
+        new_ratio = ratio + max(-step, min(step, move))
         didt = (new_ratio - ratio) / dt
         ratio = new_ratio
         m_eff = m_out + j_side * (ratio * i0 / r) ** 2
@@ -281,7 +283,8 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
             oil_c = oil_step_c(oil_c, loss * w_p_mid, dt, oil.heat_capacity_j_per_k, oil.warmer_w_per_k,
                                oil.coolant_c, oil.cooler_w_per_k, oil.cooler_open_w_per_k, oil.thermostat_c,
                                oil.ambient_c)
-        throttle_prev = throttle
+        throttle_seen += (throttle - throttle_seen) * min(1.0, dt / veh.throttle_filter_s) if veh.throttle_filter_s > 0 \
+            else throttle - throttle_seen
         v, w_e = v_new, w_e_new
     w_p_end = v * ratio * i0 / r
     ke1 = 0.5 * m_out * v * v + 0.5 * jb * w_e * w_e + 0.5 * jp * w_p_end * w_p_end

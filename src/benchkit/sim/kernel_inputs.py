@@ -16,7 +16,8 @@ P_MASS, P_FINAL_DRIVE, P_RATIO_MIN, P_RATIO_MAX, P_BLEND, P_SCHEDULE_SCALE, P_F0
 #: the vehicle's fixed numbers
 VehicleIn = namedtuple("VehicleIn", (
     "wheel_radius_m", "j_cvt_output_kgm2", "n_wheels", "j_wheel_kgm2", "j_engine_kgm2", "j_cvt_input_kgm2",
-    "tcc_lock_kmh", "tcc_unlock_kmh", "ratio_rate_per_s", "peak_power_w", "peak_torque_nm",
+    "tcc_lock_kmh", "tcc_unlock_kmh", "ratio_rate_per_s", "ratio_time_constant_s", "throttle_filter_s",
+    "peak_power_w", "peak_torque_nm",
     "fuel_density_kg_per_l", "standstill_neutral", "standstill_drag_nm"))
 #: the driver's gains (``benchkit.sim.driver.DriverParams``)
 DriverIn = namedtuple("DriverIn", ("kp_per_s", "ki_per_s2", "integral_limit_mps_s", "force_rate_n_per_s"))

@@ -66,6 +66,8 @@ class Driveline:
     tcc_lock_kmh: float = 20.0
     tcc_unlock_kmh: float = 15.0
     ratio_rate_per_s: float = 1.0  # largest |di/dt| of the ratio controller [1/s]
+    ratio_time_constant_s: float = 1.0  # the ratio follows its target first-order with this time constant [s]
+    throttle_filter_s: float = 0.5  # the TCU reads the throttle through a first-order filter [s] (Eq. 46)
     fuel_density_kg_per_l: float = 0.745
     oil: ThermalOil | None = None  # oil-temperature model; None: not tracked (recorded as NaN)
     #: the loss's oil law: loss x max(0, 1 + k (oil - ref)) [1/K], [°C]; needs ``oil``
