@@ -1,0 +1,341 @@
+"""A physical engine model for cars without a measured map: Willans line, friction, pumping.
+
+The model works in mean effective pressures [bar] (work per cycle over displacement), so that
+one set of coefficients describes engines of any size (Heywood, *Internal Combustion Engine
+Fundamentals*, McGraw-Hill 1988, sections 2.7 and 13.1):
+
+    IMEP_g = BMEP + FMEP + PMEP                          gross indicated = brake + friction + pumping
+    fuel MEP = IMEP_g / eta_i                            the Willans line (slope 1 / eta_i)
+    fuel [g/s] = fuel MEP * V_d * n / 120 / LHV          four-stroke: one cycle per two revolutions
+
+* **Friction**, a Chen–Flynn-type form (Chen & Flynn, "Development of a single cylinder
+  compression ignition research engine", SAE 650733; Heywood section 13.5, and the form of the
+  friction model of GT-Power):
+
+      FMEP = c0 + c_load * IMEP_g + c1 S_p + c2 S_p²     S_p = 2 stroke n / 60 [m/s]
+
+  Chen and Flynn's load term is proportional to the peak cylinder pressure p_max; in a
+  throttled SI engine p_max scales with the cylinder charge and so with the gross IMEP (peak
+  pressure is about six times the gross IMEP, Heywood Fig. 9-4), so ``c_load`` multiplies IMEP_g.
+  Displacement enters through the mean-effective-pressure form (friction work scales with
+  V_d), the cylinder count and size through the stroke: with the same displacement and speed an
+  engine with more, smaller cylinders has a shorter stroke and a lower piston speed.
+* **Pumping**, throttled part load: the cylinder charge, and so IMEP_g, is proportional to the
+  manifold pressure p_man (Heywood section 6.2), with ``imep_at_atm_bar`` the gross IMEP at
+  p_man = p_atm; the pumping loop is p_exh - p_man:
+
+      p_man = clip(p_atm IMEP_g / imep_at_atm, p_closed, p_atm)
+      PMEP  = p_back + p_atm - p_man
+
+  Above ``imep_at_atm_bar`` the engine is boosted (a turbo engine's full load): p_man = p_atm
+  in the formula, i.e. the turbocharger's pumping work is taken as balanced and only the exhaust
+  back pressure ``p_back`` remains (a simplification, stated so).
+* **Full-load enrichment**: above ``enrichment_from`` of the full-load torque the fuel rises
+  linearly to ``enrichment_factor`` at full load (maximum-power mixtures are about 10 % rich,
+  Heywood section 7.1).
+* **Full-load curve** from rated power: :data:`FULL_LOAD_SHAPE`, torque over speed / rated
+  speed, normalised so that the power at the rated speed is the rated power (and the largest).
+* **Motoring torque** from the same friction plus the closed-throttle pumping loop:
+  T_M = -(FMEP(IMEP_g = 0) + p_back + p_atm - p_closed) V_d / (4 pi).
+* **Bore and stroke**, when not given: a square engine (bore = stroke), so that
+  V_d = z pi/4 B² S gives S = (4 V_d / (pi z))^(1/3). Real engines lie within about ±15 % of
+  square (Saturn 1.9 L: 82 x 90 mm; the 3.0 L V6 of the Caravan: 91.1 x 76 mm).
+
+The result is a benchkit :class:`~benchkit.sim.engine.Engine` with a full-grid fuel map, rows at
+torque <= 0 included (closed throttle: the fuel of the engine firing at zero brake torque, held
+below 0 N·m as the idle controller holds it; the simulator cuts fuel at closed throttle above the
+cut-off speed), so every command uses it like a measured map.
+
+The default coefficients (:data:`DEFAULT_COEFFICIENTS`) are fitted by :func:`fit_coefficients`
+on the bundled Saturn 1.9 L map (SAE 910676, steady state) at part load; the bundled 3.0 L V6 map
+is never used in the fit and checks it (``tests/sim/test_engine_model.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from benchkit.sim.engine import GASOLINE_LHV_J_PER_G, RPM_TO_RADS, Engine
+
+P_ATM_BAR = 1.013
+#: generic full-load torque shape: (engine speed / rated speed, torque / torque at rated speed).
+#: The torque peaks at 0.5..0.7 of rated speed and falls by 10 % to the rated speed, as the
+#: normalised curves of naturally aspirated SI engines do (the bundled Saturn map: -8 % from its
+#: peak to its rated 6000 r/min); power rises to the rated speed and falls beyond it.
+FULL_LOAD_SHAPE = ((0.08, 0.70), (0.15, 0.78), (0.25, 0.88), (0.35, 0.96), (0.5, 1.10), (0.6, 1.11),
+                   (0.7, 1.10), (0.8, 1.07), (0.9, 1.04), (1.0, 1.0), (1.1, 0.85))
+
+
+@dataclass(frozen=True)
+class EngineModelCoefficients:
+    """The model's coefficients (see the module docstring); pressures in bar, speeds in m/s.
+
+    The class defaults are textbook starting values for a fit (Heywood ch. 13: eta_i about
+    0.38, FMEP 1..2 bar); the engine model uses :data:`DEFAULT_COEFFICIENTS`, fitted.
+    """
+
+    indicated_efficiency: float = 0.38  # gross indicated fuel conversion efficiency eta_i [-]
+    fmep_const_bar: float = 0.6  # c0 [bar]
+    fmep_load_per_imep: float = 0.02  # c_load [-], the p_max-like term
+    fmep_sp_bar_s_per_m: float = 0.03  # c1 [bar s/m]
+    fmep_sp2_bar_s2_per_m2: float = 0.001  # c2 [bar s²/m²]
+    imep_at_atm_bar: float = 12.0  # gross IMEP at manifold pressure = atmospheric [bar]
+    exhaust_back_bar: float = 0.1  # exhaust back pressure above atmospheric [bar]
+    closed_throttle_manifold_bar: float = 0.3  # manifold pressure at closed throttle [bar]
+    enrichment_factor: float = 1.10  # fuel at full load over the stoichiometric Willans line [-]
+    enrichment_from: float = 0.9  # fraction of the full-load torque where enrichment starts [-]
+    lhv_j_per_g: float = GASOLINE_LHV_J_PER_G
+
+    def __post_init__(self):
+        for name in ("indicated_efficiency", "imep_at_atm_bar", "lhv_j_per_g", "enrichment_factor"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"engine model coefficient {name} must be > 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.indicated_efficiency < 0.6:
+            raise ValueError(f"indicated_efficiency must be in (0, 0.6), got {self.indicated_efficiency!r}")
+        if not 0.0 <= self.fmep_load_per_imep < 0.5:
+            raise ValueError(f"fmep_load_per_imep must be in [0, 0.5), got {self.fmep_load_per_imep!r}")
+        if not 0.0 < self.closed_throttle_manifold_bar < P_ATM_BAR:
+            raise ValueError("closed_throttle_manifold_bar must be in (0, p_atm)")
+
+
+@dataclass(frozen=True)
+class EngineGeometry:
+    """Displacement [L], cylinders, stroke [m] (from a square engine when not given)."""
+
+    displacement_l: float
+    cylinders: int
+    stroke_m: float
+
+    @classmethod
+    def of(cls, displacement_l: float, cylinders: int, stroke_m: float | None = None) -> "EngineGeometry":
+        if not displacement_l > 0:
+            raise ValueError(f"displacement_l must be > 0, got {displacement_l!r}")
+        if int(cylinders) != cylinders or cylinders < 1:
+            raise ValueError(f"cylinders must be a whole number >= 1, got {cylinders!r}")
+        if stroke_m is None:
+            stroke_m = square_stroke_m(displacement_l, int(cylinders))
+        elif not stroke_m > 0:
+            raise ValueError(f"stroke_m must be > 0, got {stroke_m!r}")
+        return cls(float(displacement_l), int(cylinders), float(stroke_m))
+
+
+def square_stroke_m(displacement_l: float, cylinders: int) -> float:
+    """Stroke [m] of a square engine (bore = stroke): V_d / z = pi/4 S³."""
+    return (4.0 * displacement_l * 1e-3 / (math.pi * cylinders)) ** (1.0 / 3.0)
+
+
+def mean_piston_speed_mps(speed_rpm, stroke_m: float):
+    """S_p = 2 S n / 60 [m/s]."""
+    return 2.0 * stroke_m * np.asarray(speed_rpm, dtype=float) / 60.0
+
+
+def mep_bar_from_torque(torque_nm, displacement_l: float):
+    """Four-stroke mean effective pressure [bar] of a torque: MEP = 4 pi T / V_d."""
+    return 4.0 * math.pi * np.asarray(torque_nm, dtype=float) / (displacement_l * 1e-3) / 1e5
+
+
+def torque_nm_from_mep(mep_bar, displacement_l: float):
+    """Inverse of :func:`mep_bar_from_torque`."""
+    return np.asarray(mep_bar, dtype=float) * 1e5 * displacement_l * 1e-3 / (4.0 * math.pi)
+
+
+def fmep_speed_part_bar(speed_rpm, geometry: EngineGeometry, c: EngineModelCoefficients):
+    """c0 + c1 S_p + c2 S_p² [bar]: the Chen–Flynn friction without its load term."""
+    sp = mean_piston_speed_mps(speed_rpm, geometry.stroke_m)
+    return c.fmep_const_bar + c.fmep_sp_bar_s_per_m * sp + c.fmep_sp2_bar_s2_per_m2 * sp * sp
+
+
+def gross_imep_bar(bmep_bar, speed_rpm, geometry: EngineGeometry, c: EngineModelCoefficients):
+    """Gross IMEP [bar] that delivers ``bmep_bar``: IMEP_g = BMEP + FMEP(IMEP_g) + PMEP(IMEP_g).
+
+    FMEP and PMEP are linear in IMEP_g on each of the three manifold regimes (closed-throttle
+    floor, throttled, at or above atmospheric), so the balance is solved in closed form on each
+    and the regime whose manifold pressure is consistent is taken.
+    """
+    bmep = np.asarray(bmep_bar, dtype=float)
+    base = bmep + fmep_speed_part_bar(speed_rpm, geometry, c) + c.exhaust_back_bar
+    k = 1.0 - c.fmep_load_per_imep
+    w, pa, pc = c.imep_at_atm_bar, P_ATM_BAR, c.closed_throttle_manifold_bar
+    throttled = (base + pa) / (k + pa / w)
+    boosted = base / k
+    closed = (base + pa - pc) / k
+    p_man = pa * throttled / w
+    return np.where(p_man > pa, boosted, np.where(p_man < pc, closed, throttled))
+
+
+def pmep_bar(imep_g_bar, c: EngineModelCoefficients):
+    """Pumping MEP [bar] at gross IMEP ``imep_g_bar`` (module docstring)."""
+    p_man = np.clip(P_ATM_BAR * np.asarray(imep_g_bar, dtype=float) / c.imep_at_atm_bar,
+                    c.closed_throttle_manifold_bar, P_ATM_BAR)
+    return c.exhaust_back_bar + P_ATM_BAR - p_man
+
+
+def fuel_g_per_s(speed_rpm, torque_nm, geometry: EngineGeometry, c: EngineModelCoefficients,
+                 full_load_torque_nm=None):
+    """Fuel flow [g/s] of the firing engine at brake torque ``torque_nm`` (Willans line).
+
+    Torques below 0 are taken at 0 (the zero-brake-torque fuel, see the module docstring).
+    With ``full_load_torque_nm`` (same shape as the speeds) the full-load enrichment applies.
+    """
+    n = np.asarray(speed_rpm, dtype=float)
+    t = np.maximum(np.asarray(torque_nm, dtype=float), 0.0)
+    imep = gross_imep_bar(mep_bar_from_torque(t, geometry.displacement_l), n, geometry, c)
+    fuel_mep_pa = imep / c.indicated_efficiency * 1e5
+    fuel = fuel_mep_pa * geometry.displacement_l * 1e-3 * n / 120.0 / c.lhv_j_per_g
+    if full_load_torque_nm is not None:
+        rel = t / np.maximum(np.asarray(full_load_torque_nm, dtype=float), 1e-9)
+        ramp = np.clip((rel - c.enrichment_from) / (1.0 - c.enrichment_from), 0.0, 1.0)
+        fuel = fuel * (1.0 + (c.enrichment_factor - 1.0) * ramp)
+    return fuel
+
+
+def motoring_torque_nm(speed_rpm, geometry: EngineGeometry, c: EngineModelCoefficients):
+    """Closed-throttle, unfuelled torque [N·m] (negative): friction at zero load + pumping."""
+    loss = (fmep_speed_part_bar(speed_rpm, geometry, c) + c.exhaust_back_bar + P_ATM_BAR
+            - c.closed_throttle_manifold_bar)
+    return -torque_nm_from_mep(loss, geometry.displacement_l)
+
+
+def full_load_torque_nm(speed_rpm, rated_power_kw: float, rated_speed_rpm: float):
+    """Full-load torque [N·m] from :data:`FULL_LOAD_SHAPE`, rated power at rated speed."""
+    x = np.asarray(speed_rpm, dtype=float) / rated_speed_rpm
+    xs, ts = zip(*FULL_LOAD_SHAPE)
+    t_rated = rated_power_kw * 1e3 / (rated_speed_rpm * RPM_TO_RADS)
+    return t_rated * np.interp(x, xs, ts)
+
+
+def model_engine(displacement_l: float, cylinders: int, rated_power_kw: float, *,
+                 rated_speed_rpm: float = 6000.0, stroke_m: float | None = None,
+                 coefficients: EngineModelCoefficients | None = None,
+                 accessory: list[tuple[float, float]] | None = None, fuel_cutoff_rpm: float = 1100.0,
+                 idle_speed_rpm: float = 750.0, n_speeds: int = 16, n_torques: int = 18) -> Engine:
+    """A benchkit :class:`Engine` from displacement [L], cylinders and rated power [kW].
+
+    Parameters
+    ----------
+    displacement_l : swept volume [L]
+    cylinders : number of cylinders
+    rated_power_kw : rated (maximum) power [kW], reached at ``rated_speed_rpm``
+    rated_speed_rpm : speed of the rated power [r/min]; 6000 when not stated (typical of
+        current gasoline engines; it sets only the full-load curve, not the part-load fuel)
+    stroke_m : stroke [m]; a square engine when not given
+    coefficients : model coefficients; :data:`DEFAULT_COEFFICIENTS` when not given
+    accessory : (speed [r/min], torque [N·m]) pairs of the accessory loss (Eq. 36); none by default
+    n_speeds, n_torques : size of the fuel-map grid (the rated speed is added to the speeds; two
+        rows at torque <= 0 are added to the positive torques)
+    """
+    if not rated_power_kw > 0:
+        raise ValueError(f"rated_power_kw must be > 0, got {rated_power_kw!r}")
+    if not rated_speed_rpm > idle_speed_rpm:
+        raise ValueError(f"rated_speed_rpm {rated_speed_rpm!r} must be above the idle speed {idle_speed_rpm!r}")
+    c = DEFAULT_COEFFICIENTS if coefficients is None else coefficients
+    g = EngineGeometry.of(displacement_l, cylinders, stroke_m)
+    n_max = FULL_LOAD_SHAPE[-1][0] * rated_speed_rpm
+    speeds = np.union1d(np.linspace(min(500.0, 0.67 * idle_speed_rpm), n_max, n_speeds), [rated_speed_rpm])
+    t_full = full_load_torque_nm(speeds, rated_power_kw, rated_speed_rpm)
+    t_motor = motoring_torque_nm(speeds, g, c)
+    torques = np.concatenate(([1.05 * float(t_motor.min()), 0.0], np.linspace(0.0, float(t_full.max()), n_torques + 1)[1:]))
+    fuel = fuel_g_per_s(speeds[:, None], torques[None, :], g, c, t_full[:, None])
+    return Engine(speeds_rpm=speeds.tolist(), max_torque_nm=t_full.tolist(), motoring_torque_nm=t_motor.tolist(),
+                  fuel_speeds_rpm=speeds.tolist(), fuel_torques_nm=torques.tolist(), fuel_g_per_s=fuel.tolist(),
+                  accessory=list(accessory) if accessory else [(0.0, 0.0)], fuel_cutoff_rpm=fuel_cutoff_rpm,
+                  idle_speed_rpm=idle_speed_rpm)
+
+
+# --- fitting on measured maps --------------------------------------------------------------------
+
+#: the coefficients :func:`fit_coefficients` adjusts; the others keep their stated values
+FITTED = ("indicated_efficiency", "fmep_const_bar", "fmep_load_per_imep", "fmep_sp_bar_s_per_m",
+          "fmep_sp2_bar_s2_per_m2", "imep_at_atm_bar")
+
+
+@dataclass(frozen=True)
+class MeasuredMap:
+    """A measured engine map as points: speed [r/min], torque [N·m], fuel [g/s], full load [N·m]."""
+
+    name: str
+    geometry: EngineGeometry
+    speed_rpm: np.ndarray
+    torque_nm: np.ndarray
+    fuel_g_per_s: np.ndarray
+    full_load_nm: np.ndarray  # full-load torque at each point's speed
+
+
+def bundled_map(name: str, *, square: bool = True) -> MeasuredMap:
+    """One of the bundled ADVISOR maps (``saturn_1p9l`` or ``caravan_3p0l``) with its geometry.
+
+    Displacement and cylinders from the engines' published specifications: Saturn 1.9 L DOHC,
+    4 cylinders, 82 x 90 mm; the Caravan's Mitsubishi 6G72 3.0 L V6 (2.97 L), 91.1 x 76 mm.
+    With ``square`` (default) the stroke is the square engine's, as for a car whose stroke is
+    not stated, so that a fit on these maps is made under the assumption it is used with.
+    """
+    from importlib import resources
+
+    import pandas as pd
+
+    files = {"saturn_1p9l": ("si95_saturn_1p9l", EngineGeometry(1.9, 4, 0.090)),
+             "caravan_3p0l": ("si102_caravan_3p0l", EngineGeometry(2.97, 6, 0.076))}
+    if name not in files:
+        raise ValueError(f"unknown bundled engine map {name!r}; available: {', '.join(files)}")
+    stem, geometry = files[name]
+    if square:
+        geometry = EngineGeometry.of(geometry.displacement_l, geometry.cylinders)
+    pkg = resources.files("benchkit.data") / "engines"
+    with (pkg / f"{stem}_fuel_map.csv").open() as fh:
+        fm = pd.read_csv(fh)
+    with (pkg / f"{stem}_full_load.csv").open() as fh:
+        fl = pd.read_csv(fh)
+    full = np.interp(fm["speed_rpm"], fl["speed_rpm"], fl["max_torque_nm"])
+    return MeasuredMap(name, geometry, fm["speed_rpm"].to_numpy(float), fm["torque_nm"].to_numpy(float),
+                       fm["fuel_g_per_s"].to_numpy(float), full)
+
+
+def part_load_mask(m: MeasuredMap, *, min_speed_rpm: float = 1000.0, max_load: float = 0.85) -> np.ndarray:
+    """The points a stoichiometric part-load model describes: speed >= ``min_speed_rpm`` (below
+    it the maps are extrapolated under idle) and torque <= ``max_load`` x full load (no
+    enrichment, and none of the map's fill values above the full-load curve)."""
+    return (m.speed_rpm >= min_speed_rpm) & (m.torque_nm <= max_load * m.full_load_nm)
+
+
+def relative_errors(m: MeasuredMap, c: EngineModelCoefficients, mask: np.ndarray | None = None) -> np.ndarray:
+    """(model - measured) / measured fuel at the map's points (``mask``: part load by default)."""
+    mask = part_load_mask(m) if mask is None else mask
+    f = fuel_g_per_s(m.speed_rpm[mask], m.torque_nm[mask], m.geometry, c)
+    return f / m.fuel_g_per_s[mask] - 1.0
+
+
+def fit_coefficients(maps: list[MeasuredMap], start: EngineModelCoefficients = EngineModelCoefficients()
+                     ) -> EngineModelCoefficients:
+    """Least squares in relative fuel error over the part-load points of ``maps``.
+
+    Only :data:`FITTED` are adjusted, within physical bounds (eta_i 0.25..0.45, friction terms
+    >= 0, gross IMEP at atmospheric 8..15 bar); the rest keep ``start``'s values.
+    """
+    from scipy.optimize import least_squares
+
+    x0 = np.array([getattr(start, k) for k in FITTED])
+    lo = np.array([0.25, 0.0, 0.0, 0.0, 0.0, 8.0])
+    hi = np.array([0.45, 3.0, 0.3, 0.3, 0.02, 15.0])
+
+    def coeffs(x):
+        return replace(start, **dict(zip(FITTED, (float(v) for v in x))))
+
+    def resid(x):
+        c = coeffs(x)
+        return np.concatenate([relative_errors(m, c) for m in maps])
+
+    sol = least_squares(resid, np.clip(x0, lo, hi), bounds=(lo, hi), x_scale="jac")
+    return coeffs(sol.x)
+
+
+#: fitted by ``fit_coefficients([bundled_map("saturn_1p9l")])`` on the Saturn map's 88 part-load
+#: points (rms 7.6 %), rounded; ``tests/sim/test_engine_model.py`` re-runs the fit. The linear
+#: piston-speed term fits to 0 (its bound): on this map friction grows with S_p² alone.
+#: The exhaust back pressure, closed-throttle manifold pressure and enrichment keep their stated
+#: values (not identifiable from a part-load fuel map).
+DEFAULT_COEFFICIENTS = EngineModelCoefficients(
+    indicated_efficiency=0.369, fmep_const_bar=0.340, fmep_load_per_imep=0.0161, fmep_sp_bar_s_per_m=0.0,
+    fmep_sp2_bar_s2_per_m2=0.00384, imep_at_atm_bar=11.27)
