@@ -45,8 +45,8 @@ def driveline_from_vehicle(spec: VehicleSpec, base_dir: str | Path, cvt_loss: Cv
     return dl
 
 
-#: the vehicle presets benchkit bundles
-PRESETS = ("paper-car",)
+#: the vehicle presets benchkit bundles: name -> the ``paper_car`` engine option
+PRESETS = {"paper-car": "scaled-advisor", "paper-car-willans": "willans"}
 
 
 def build_driveline(preset: str | None, vehicle: str | Path | None, cvt_loss: CvtLoss,
@@ -65,4 +65,4 @@ def build_driveline(preset: str | None, vehicle: str | Path | None, cvt_loss: Cv
         raise InputError(preset, f"unknown preset; available: {', '.join(PRESETS)}")
     from benchkit.sim.presets import paper_car
 
-    return paper_car(cvt_loss, schedule)
+    return paper_car(cvt_loss, schedule, engine=PRESETS[preset or "paper-car"])

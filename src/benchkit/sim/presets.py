@@ -12,6 +12,13 @@ Not given; benchkit's assumptions (each a named constant below):
   friction-mean-effective-pressure model, FMEP = 0.97 + 0.15 N + 0.05 N² bar (N in 1000 r/min),
   on the scaled displacement 1.9 L x s. Closed-throttle fuel: the Willans line of the two lowest
   map torques extrapolated to 0 N·m (at least 30 % of the lowest row), held for T <= 0.
+* engine, option ``willans`` (``paper_car(..., engine="willans")``, preset ``paper-car-willans``):
+  benchkit's physical engine model (``benchkit.sim.engine_model``, coefficients fitted on the
+  Saturn map, never on this car) of a 3.5 L V6 rated 249 kW at 7000 r/min. Why: the paper's
+  ratio range 0.378..2.631 (coverage 7.0) is that of the Jatco CVT8, whose high-torque variant
+  (JF017E, 380 N·m) is built behind 3.5 L V6 engines; 249 kW from 3.5 L at 7000 r/min puts the
+  peak BMEP at 13.5 bar, what naturally aspirated engines reach (a lower rated speed would need
+  more). Chosen from these facts before any forecast was run, not from the drum results.
 * accessory torque (Eq. 36): 4 N·m at 0 r/min rising linearly to 10 N·m at 6000 r/min.
 * final drive (intermediate x final) 5.6, wheel rolling radius 0.33 m (a 225/55 R17 tyre).
 * inertias: engine + TC pump 0.20, CVT input 0.05, CVT output 0.08, 1.0 per wheel [kg·m²].
@@ -101,26 +108,57 @@ def default_torque_converter(stall_k: float = STALL_K) -> TorqueConverter:
                                       [k * f for k in DEFAULT_TC["capacity_factor_rpm_per_sqrt_nm"]])
 
 
-def paper_car(cvt_loss: CvtLoss, schedule: SpeedSchedule | None = None) -> Driveline:
+#: the ``paper-car`` engine options (``paper_car(..., engine=...)``): name -> builder of the Engine
+PAPER_CAR_ENGINES = ("scaled-advisor", "willans")
+#: the engine model's attributes for the paper car (not given by the paper; see the module docstring)
+PAPER_CAR_ENGINE_MODEL = {"displacement_l": 3.5, "cylinders": 6, "rated_speed_rpm": 7000.0}
+
+
+def _paper_engine(engine: str) -> Engine | None:
+    builders = {"scaled-advisor": lambda: scaled_engine(RATED_POWER_KW / SOURCE_POWER_KW), "willans": lambda: None}
+    if engine not in builders:
+        raise ValueError(f"unknown paper-car engine {engine!r}; available: {', '.join(PAPER_CAR_ENGINES)}")
+    return builders[engine]()
+
+
+def paper_car_spec(engine: str = "scaled-advisor"):
+    """The paper's test car as a :class:`benchkit.sim.car.CarSpec` (module docstring).
+
+    ``engine``: ``scaled-advisor`` (the Saturn map scaled to 249 kW) or ``willans`` (the
+    physical engine model, :mod:`benchkit.sim.engine_model`, of a 3.5 L V6 rated at 7000 r/min).
+    """
+    from benchkit.sim.car import CarSpec
+
+    p = PAPER_CAR
+    rl = p["road_load"]
+    j = p["inertia_kgm2"]
+    notes = {"preset": "paper-car", "engine_option": engine}
+    if engine == "scaled-advisor":
+        notes["engine_scale"] = RATED_POWER_KW / SOURCE_POWER_KW
+    return CarSpec(name=p["name"], mass_kg=p["curb_mass_kg"] + p["payload_kg"],
+                   road_load=RoadLoad(rl["f0_n"], rl["f1_n_per_kmh"], rl["f2_n_per_kmh2"]),
+                   rated_power_kw=RATED_POWER_KW, final_drive_ratio=p["final_drive_ratio"],
+                   wheel_radius_m=p["wheel_radius_m"], ratio_min=p["ratio_min"], ratio_max=p["ratio_max"],
+                   engine=_paper_engine(engine), accessory=tuple(ACCESSORY), idle_speed_rpm=p["idle_speed_rpm"],
+                   fuel_cutoff_rpm=1100.0, fuel_density_kg_per_l=p["fuel_density_kg_per_l"],
+                   j_engine_kgm2=j["engine"], j_cvt_input_kgm2=j["cvt_input"], j_cvt_output_kgm2=j["cvt_output"],
+                   j_wheel_kgm2=j["wheel"], n_wheels=p["n_wheels"], tcc_lock_kmh=p["tcc_lock_kmh"],
+                   tcc_unlock_kmh=p["tcc_unlock_kmh"], stall_k=STALL_K, notes=notes, **PAPER_CAR_ENGINE_MODEL)
+
+
+def paper_car(cvt_loss: CvtLoss, schedule: SpeedSchedule | None = None, engine: str = "scaled-advisor") -> Driveline:
     """The paper's test car driving a CVT whose loss is ``cvt_loss`` (the map lookup).
 
     Without ``schedule`` benchkit generates its optimal economic variogram for this car.
+    ``engine`` picks the engine (:data:`PAPER_CAR_ENGINES`, see :func:`paper_car_spec`).
+    Built by :func:`benchkit.sim.car.build_car`.
     """
-    p = PAPER_CAR
-    engine = scaled_engine(RATED_POWER_KW / SOURCE_POWER_KW)
-    rl = p["road_load"]
-    j = p["inertia_kgm2"]
-    dl = Driveline(name=p["name"], engine=engine, torque_converter=default_torque_converter(),
-                   road=RoadLoad(rl["f0_n"], rl["f1_n_per_kmh"], rl["f2_n_per_kmh2"]), cvt_loss=cvt_loss,
-                   schedule=SpeedSchedule([0.0, 1.0], [0.0, 100.0], [[1500.0, 1500.0], [1500.0, 1500.0]], "placeholder"),
-                   mass_kg=p["curb_mass_kg"] + p["payload_kg"], wheel_radius_m=p["wheel_radius_m"],
-                   final_drive_ratio=p["final_drive_ratio"], ratio_min=p["ratio_min"], ratio_max=p["ratio_max"],
-                   j_engine_kgm2=j["engine"], j_cvt_input_kgm2=j["cvt_input"], j_cvt_output_kgm2=j["cvt_output"],
-                   j_wheel_kgm2=j["wheel"], n_wheels=p["n_wheels"], tcc_lock_kmh=p["tcc_lock_kmh"],
-                   tcc_unlock_kmh=p["tcc_unlock_kmh"], fuel_density_kg_per_l=p["fuel_density_kg_per_l"],
-                   notes={"preset": "paper-car", "engine_scale": RATED_POWER_KW / SOURCE_POWER_KW})
-    dl.schedule = schedule if schedule is not None else variogram_for(dl)
-    return dl
+    from dataclasses import replace
+
+    from benchkit.sim.car import build_car
+
+    spec = paper_car_spec(engine)
+    return build_car(replace(spec, schedule=schedule) if schedule is not None else spec, cvt_loss)
 
 
 def variogram_for(dl: Driveline) -> SpeedSchedule:
