@@ -27,6 +27,7 @@ def fleet_cmd(
     folds: int = typer.Option(0, "--folds", min=0, help="Cross-validation folds grouped by test vehicle; 0: leave one test vehicle out."),
     out: Path = typer.Option(Path("processed/fleet"), "--out", help="Where results, the analysis and plots go."),
     attribute_test: str = typer.Option("rank", "--attribute-test", help="How attributes are tested: rank (Spearman over test-vehicle means) or ols_clustered."),
+    engine: str = typer.Option("scaled-advisor", "--engine", help="Engine of every generic car: scaled-advisor (the 1991 Saturn map scaled to the power) or willans (benchkit's engine model from displacement, cylinders and power)."),
     model_from: Optional[Path] = typer.Option(None, "--model-from", help="analysis.json of an earlier run on another table: also forecast these cars with that fitted model, fitting nothing here."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object: a record per car and the summary."),
 ) -> None:
@@ -39,11 +40,14 @@ def fleet_cmd(
     from benchkit.fleet.models import ATTRIBUTES, with_attributes
     from benchkit.fleet.plots import plot_fleet
     from benchkit.fleet.run import run_fleet
+    from benchkit.fleet.vehicles import ENGINES, GenericDefaults
     from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
     from benchkit.io.fleet import read_fleet
     from benchkit.maps.artefact import find_default_artefact
     from benchkit.maps.lookup import MapLookup
 
+    if engine not in ENGINES:
+        fail(InputError(engine, f"unknown --engine; available: {', '.join(ENGINES)}"))
     if folds == 1:
         fail(InputError(table, "--folds 1 leaves nothing to train on: give 0 (leave one test vehicle out) or >= 2"))
     try:
@@ -58,7 +62,7 @@ def fleet_cmd(
         fail(InputError(table, "no usable rows"))
     with open_backend(backend, workers, scheduler) as be, progress_bar("forecasting cars", sys.stderr.isatty()) as on_progress:
         res = pd.DataFrame(run_fleet(ft.rows.to_dict("records"), MapLookup(art.maps, "piecewise"), be,
-                                     on_progress=on_progress))
+                                     defaults=GenericDefaults(engine=engine), on_progress=on_progress))
     failed = res[res["error"] != ""]
     for _, r in failed.iterrows():
         err(f"car {r['test_vehicle_id']} ({r['make']} {r['model']}) failed: {r['error']}")
@@ -82,7 +86,7 @@ def fleet_cmd(
     attr_col = ATTRIBUTES[a.cause][0] if a.cause in ATTRIBUTES else None
     extra = {ATTRIBUTES[e][0]: cars[ATTRIBUTES[e][0]] for e in a.extensions if e in ATTRIBUTES and e != a.cause}
     plots = plot_fleet(a.table, cars[attr_col] if attr_col else None, attr_col or a.cause, folder, extra)
-    summary = {"table": str(table), "map": {"campaign": art.maps.campaign, "version": art.version},
+    summary = {"table": str(table), "map": {"campaign": art.maps.campaign, "version": art.version}, "engine": engine,
                "cause": a.cause, "extension": a.extension, "tests": a.tests, **a.summary,
                "refused_rows": ft.refused, "failed_cars": failed[["row", "test_vehicle_id", "error"]].to_dict("records"),
                "plots": [str(p) for p in plots], **({"frozen": frozen} if frozen else {})}

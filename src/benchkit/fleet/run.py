@@ -50,8 +50,9 @@ def forecast_car(job: FleetJob) -> dict:
     out = {"row": int(row.get("row", 0)), "test_vehicle_id": str(row["test_vehicle_id"]),
            "make": str(row["make"]), "model": str(row["model"]), "error": ""}
     try:
-        dl = car_driveline(row, job.lookup.torque_loss_nm, job.map_max_torque_nm, job.defaults)
         ftp = get_cycle("ftp75")
+        dl = car_driveline(row, job.lookup.torque_loss_nm, job.map_max_torque_nm, job.defaults,
+                           cycles=(ftp, get_cycle("hwfet")))
         r = simulate(dl, ftp, "driver")
         s = r.series
         for bag, (t0, t1) in ftp.phases.items():

@@ -1,31 +1,33 @@
-"""A generic CVT car from one row of the fleet table (no per-car tuning).
+"""A generic CVT car from one row of the fleet table (no per-car tuning), built by
+:func:`benchkit.sim.car.build_car`.
 
 Per row: test mass = EPA equivalent test weight; road load = the EPA target coefficients
 (coast-down, vehicle in neutral: tyres, aero, wheel bearings; the CVT's own loss comes from the
-map); engine = the bundled Saturn 1.9 L map scaled in torque to the rated power (BSFC kept at the
-same relative load), friction from the car's displacement; CVT = the bench map artefact scaled
-to the engine's torque, T_loss'(i, n, T) = k T_loss(i, n, T / k) with k = peak engine torque /
-the map's highest grid torque; overdrive ratio from the N/V ratio with a generic wheel radius,
-ratio spread 7 (typical of belt CVTs); benchkit's default torque converter and driver.
+map); engine, by ``GenericDefaults.engine``:
+
+* ``scaled-advisor`` (default): the bundled Saturn 1.9 L map scaled in torque to the rated power
+  (BSFC kept at the same relative load), part-load fuel like the displacement, friction from the
+  displacement;
+* ``willans``: benchkit's physical engine model (``benchkit.sim.engine_model``) from the row's
+  displacement, cylinders (0.5 L per cylinder where the table has none) and rated power (rated
+  speed 6000 r/min, square bore/stroke). On the bundled EPA file it does worse after the fleet
+  models' fits than ``scaled-advisor`` (see the README), so it is not the default yet;
+
+CVT = the bench map artefact scaled to the engine's torque, T_loss'(i, n, T) = k T_loss(i, n, T / k)
+with k = peak engine torque / the map's highest grid torque; overdrive ratio from the N/V ratio
+with a generic wheel radius, ratio spread 7 (typical of belt CVTs); benchkit's default torque
+converter and driver. A row whose attributes are outside the car builder's physical ranges fails
+with the attribute named (``benchkit.sim.car.CarSpecError``) and is listed, not scored.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+from benchkit.sim.car import CarSpec, build_car, car_engine, overdrive_ratio, road_load_from_epa
 from benchkit.sim.model import CvtLoss, Driveline
-from benchkit.sim.presets import (
-    SOURCE_DISPLACEMENT_L,
-    SOURCE_POWER_KW,
-    default_torque_converter,
-    scaled_engine,
-    variogram_for,
-)
-from benchkit.sim.road import RoadLoad
+from benchkit.sim.presets import SOURCE_DISPLACEMENT_L, SOURCE_POWER_KW, scaled_engine
 
-LBF_N = 4.4482216152605
-MPH_KMH = 1.609344
 LB_KG = 0.45359237
 KW_PER_HP = 0.745699872
 
@@ -38,23 +40,18 @@ class GenericDefaults:
     ratio_spread: float = 7.0
     idle_speed_rpm: float = 700.0
     fuel_cutoff_rpm: float = 1100.0
+    engine: str = "scaled-advisor"  # the engine of every car: see ENGINES
+    rated_speed_rpm: float = 6000.0  # (willans) the EPA table gives no rated speed
     fuel_scale: float = 1.0  # a fleet-wide fuel-map factor (modern engine vs the 1991 source map)
-    part_load_by_displacement: bool = True  # part-load fuel like the displacement, full load like the power
+    part_load_by_displacement: bool = True  # (scaled-advisor) part-load fuel like the displacement, full load like the power
     j_engine_per_l_kgm2: float = 0.08
     j_cvt_input_kgm2: float = 0.05
     j_cvt_output_kgm2: float = 0.08
     j_wheel_kgm2: float = 0.9
 
 
-def road_load_si(a_lbf: float, b_lbf_per_mph: float, c_lbf_per_mph2: float) -> RoadLoad:
-    """EPA target coefficients (lbf, lbf/mph, lbf/mph²) -> F = f0 + f1 u + f2 u² [N], u in km/h."""
-    return RoadLoad(f0_n=a_lbf * LBF_N, f1_n_per_kmh=b_lbf_per_mph * LBF_N / MPH_KMH,
-                    f2_n_per_kmh2=c_lbf_per_mph2 * LBF_N / MPH_KMH**2)
-
-
-def overdrive_ratio(n_v_rpm_per_mph: float, axle_ratio: float, wheel_radius_m: float) -> float:
-    """CVT ratio at the N/V ratio: N/V = 60 * 0.44704 / (2 pi r) * axle * i."""
-    return n_v_rpm_per_mph * 2.0 * math.pi * wheel_radius_m / (60.0 * 0.44704 * axle_ratio)
+#: EPA A/B/C -> RoadLoad and N/V -> overdrive ratio: the car builder's conversions
+road_load_si = road_load_from_epa
 
 
 def scaled_cvt_loss(loss: CvtLoss, k: float) -> CvtLoss:
@@ -75,29 +72,58 @@ def scaled_cvt_loss(loss: CvtLoss, k: float) -> CvtLoss:
     return scaled
 
 
-def car_driveline(row: dict, cvt_loss: CvtLoss, map_max_torque_nm: float,
-                  defaults: GenericDefaults = GenericDefaults()) -> Driveline:
-    """The generic driveline of one fleet row (see module docstring)."""
-    d = defaults
+#: the fleet's engine options (``GenericDefaults.engine``)
+ENGINES = ("willans", "scaled-advisor")
+
+
+def _scaled_advisor(row: dict, d: GenericDefaults):
     power_kw = float(row["rated_hp"]) * KW_PER_HP
     disp = float(row["displacement_l"])
-    engine = scaled_engine(power_kw / SOURCE_POWER_KW, fuel_cutoff_rpm=d.fuel_cutoff_rpm,
-                           idle_speed_rpm=d.idle_speed_rpm, displacement_l=disp,
-                           part_load_scale=disp / SOURCE_DISPLACEMENT_L if d.part_load_by_displacement else None)
-    if d.fuel_scale != 1.0:
-        from dataclasses import replace
+    return scaled_engine(power_kw / SOURCE_POWER_KW, fuel_cutoff_rpm=d.fuel_cutoff_rpm,
+                         idle_speed_rpm=d.idle_speed_rpm, displacement_l=disp,
+                         part_load_scale=disp / SOURCE_DISPLACEMENT_L if d.part_load_by_displacement else None)
 
-        engine = replace(engine, fuel_g_per_s=[[z * d.fuel_scale for z in r] for r in engine.fuel_g_per_s])
-    i_min = overdrive_ratio(float(row["n_v_ratio"]), float(row["axle_ratio"]), d.wheel_radius_m)
-    k = max(engine.max_torque_nm) / map_max_torque_nm
-    dl = Driveline(name=f"{row['make']} {row['model']} ({row['test_vehicle_id']})", engine=engine,
-                   torque_converter=default_torque_converter(),
-                   road=road_load_si(row["target_a_lbf"], row["target_b_lbf_per_mph"], row["target_c_lbf_per_mph2"]),
-                   cvt_loss=scaled_cvt_loss(cvt_loss, k), schedule=None,
-                   mass_kg=float(row["etw_lb"]) * LB_KG, wheel_radius_m=d.wheel_radius_m,
-                   final_drive_ratio=float(row["axle_ratio"]), ratio_min=i_min, ratio_max=i_min * d.ratio_spread,
+
+def cylinders_of(row: dict) -> int:
+    """The row's cylinder count; where the table has none, about 0.5 L per cylinder (typical of
+    current gasoline engines), as 3, 4, 6 or 8."""
+    z = row.get("cylinders")
+    if z is not None and z == z:  # present and not NaN
+        return int(z)
+    want = float(row["displacement_l"]) / 0.5
+    return min((3, 4, 6, 8), key=lambda c: abs(c - want))
+
+
+def car_spec(row: dict, defaults: GenericDefaults = GenericDefaults()) -> CarSpec:
+    """The :class:`~benchkit.sim.car.CarSpec` of one fleet row (see module docstring)."""
+    d = defaults
+    if d.engine not in ENGINES:
+        raise ValueError(f"unknown fleet engine {d.engine!r}; available: {', '.join(ENGINES)}")
+    disp = float(row["displacement_l"])
+    spec = CarSpec(name=f"{row['make']} {row['model']} ({row['test_vehicle_id']})", mass_kg=float(row["etw_lb"]) * LB_KG,
+                   road_load=road_load_si(row["target_a_lbf"], row["target_b_lbf_per_mph"], row["target_c_lbf_per_mph2"]),
+                   rated_power_kw=float(row["rated_hp"]) * KW_PER_HP, displacement_l=disp,
+                   cylinders=cylinders_of(row), final_drive_ratio=float(row["axle_ratio"]),
+                   wheel_radius_m=d.wheel_radius_m, n_v_rpm_per_mph=float(row["n_v_ratio"]), ratio_spread=d.ratio_spread,
+                   rated_speed_rpm=d.rated_speed_rpm, idle_speed_rpm=d.idle_speed_rpm, fuel_cutoff_rpm=d.fuel_cutoff_rpm,
                    j_engine_kgm2=d.j_engine_per_l_kgm2 * disp, j_cvt_input_kgm2=d.j_cvt_input_kgm2,
                    j_cvt_output_kgm2=d.j_cvt_output_kgm2, j_wheel_kgm2=d.j_wheel_kgm2,
-                   notes={"fleet_row": int(row.get("row", 0)), "cvt_torque_scale": k})
-    dl.schedule = variogram_for(dl)
-    return dl
+                   notes={"fleet_row": int(row.get("row", 0)), "fleet_engine": d.engine})
+    engine = _scaled_advisor(row, d) if d.engine == "scaled-advisor" else car_engine(spec)
+    if d.fuel_scale != 1.0:
+        engine = replace(engine, fuel_g_per_s=[[z * d.fuel_scale for z in r] for r in engine.fuel_g_per_s])
+    return replace(spec, engine=engine)
+
+
+def car_driveline(row: dict, cvt_loss: CvtLoss, map_max_torque_nm: float,
+                  defaults: GenericDefaults = GenericDefaults(), cycles=()) -> Driveline:
+    """The generic driveline of one fleet row (see module docstring); ``cycles``: the car's rated
+    power is checked against each (``benchkit.sim.car.check_power_for``)."""
+    spec = car_spec(row, defaults)
+    k = max(spec.engine.max_torque_nm) / map_max_torque_nm
+    return build_car(replace(spec, notes={**spec.notes, "cvt_torque_scale": k}), scaled_cvt_loss(cvt_loss, k),
+                     cycles=cycles)
+
+
+__all__ = ["ENGINES", "GenericDefaults", "car_driveline", "car_spec", "cylinders_of", "overdrive_ratio", "road_load_si",
+           "scaled_cvt_loss"]
