@@ -54,3 +54,15 @@ def test_a_car_too_weak_for_the_cycles_is_listed_with_the_reason():
     row = {**_row(0), "rated_hp": 20.0}  # 15 kW for a 1588 kg car: US FTP needs more at its peak
     out = forecast_car(FleetJob(row, SimpleNamespace(torque_loss_nm=_loss), 200.0, GenericDefaults()))
     assert "'rated_power_kw'" in out["error"] and "ftp75" in out["error"]
+
+
+def test_friction_scale_multiplies_every_friction_term():
+    from benchkit.fleet.vehicles import engine_coefficients
+    from benchkit.sim.engine_model import DEFAULT_COEFFICIENTS as D
+
+    c = engine_coefficients(GenericDefaults(friction_scale=2.0))
+    assert (c.fmep_const_bar, c.fmep_load_per_imep, c.fmep_sp2_bar_s2_per_m2) == (
+        2 * D.fmep_const_bar, 2 * D.fmep_load_per_imep, 2 * D.fmep_sp2_bar_s2_per_m2)
+    assert c.indicated_efficiency == D.indicated_efficiency and c.imep_at_atm_bar == D.imep_at_atm_bar
+    with pytest.raises(ValueError, match="friction_scale"):
+        engine_coefficients(GenericDefaults(friction_scale=0.0))

@@ -143,7 +143,7 @@ def _scaled_saturn_errors(caravan, pts):
 #: to a few percent. The yardstick is therefore the spread between the measured engines: the
 #: model, given only 3.0 L, 6 cylinders and 102 kW, must be at least as close to the 3.0 L map as
 #: the other measured map scaled to 3.0 L is (mean |error| 12.0 %, max 20.3 % at these 37 points;
-#: the model: 8.3 % and 15.0 %, bias -5.9 %).
+#: the model: 8.1 % and 14.8 %, bias -5.5 %).
 MEAN_ABS_TOL = 0.12  # the scaled measured map's mean |error| at these points (computed below too)
 MAX_ABS_TOL = 0.203  # ... and its largest |error|
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from benchkit.sim.engine_model import DEFAULT_COEFFICIENTS, EngineModelCoefficients
 from benchkit.sim.car import CarSpec, build_car, car_engine, overdrive_ratio, road_load_from_epa
 from benchkit.sim.model import CvtLoss, Driveline
 from benchkit.sim.presets import SOURCE_DISPLACEMENT_L, SOURCE_POWER_KW, scaled_engine
@@ -42,6 +43,7 @@ class GenericDefaults:
     fuel_cutoff_rpm: float = 1100.0
     engine: str = "scaled-advisor"  # the engine of every car: see ENGINES
     rated_speed_rpm: float = 6000.0  # (willans) the EPA table gives no rated speed
+    friction_scale: float = 1.0  # (willans) factor on the engine model's friction (FMEP) terms
     fuel_scale: float = 1.0  # a fleet-wide fuel-map factor (modern engine vs the 1991 source map)
     part_load_by_displacement: bool = True  # (scaled-advisor) part-load fuel like the displacement, full load like the power
     j_engine_per_l_kgm2: float = 0.08
@@ -94,6 +96,17 @@ def cylinders_of(row: dict) -> int:
     return min((3, 4, 6, 8), key=lambda c: abs(c - want))
 
 
+def engine_coefficients(d: GenericDefaults) -> EngineModelCoefficients:
+    """The engine model's coefficients for the fleet: the defaults with every FMEP term times
+    ``d.friction_scale`` (the fleet's overall fuel level is the fleet models' fuel factor)."""
+    c = DEFAULT_COEFFICIENTS
+    m = d.friction_scale
+    if not m > 0:
+        raise ValueError(f"friction_scale must be > 0, got {m!r}")
+    return replace(c, fmep_const_bar=c.fmep_const_bar * m, fmep_load_per_imep=c.fmep_load_per_imep * m,
+                   fmep_sp_bar_s_per_m=c.fmep_sp_bar_s_per_m * m, fmep_sp2_bar_s2_per_m2=c.fmep_sp2_bar_s2_per_m2 * m)
+
+
 def car_spec(row: dict, defaults: GenericDefaults = GenericDefaults()) -> CarSpec:
     """The :class:`~benchkit.sim.car.CarSpec` of one fleet row (see module docstring)."""
     d = defaults
@@ -108,6 +121,7 @@ def car_spec(row: dict, defaults: GenericDefaults = GenericDefaults()) -> CarSpe
                    rated_speed_rpm=d.rated_speed_rpm, idle_speed_rpm=d.idle_speed_rpm, fuel_cutoff_rpm=d.fuel_cutoff_rpm,
                    j_engine_kgm2=d.j_engine_per_l_kgm2 * disp, j_cvt_input_kgm2=d.j_cvt_input_kgm2,
                    j_cvt_output_kgm2=d.j_cvt_output_kgm2, j_wheel_kgm2=d.j_wheel_kgm2,
+                   engine_coefficients=engine_coefficients(d),
                    notes={"fleet_row": int(row.get("row", 0)), "fleet_engine": d.engine})
     engine = _scaled_advisor(row, d) if d.engine == "scaled-advisor" else car_engine(spec)
     if d.fuel_scale != 1.0:
