@@ -111,3 +111,11 @@ def test_paper_car_with_the_engine_model():
     assert dl.mass_kg == 1681.0 and (dl.ratio_min, dl.ratio_max) == (0.378, 2.631)
     with pytest.raises(ValueError, match="unknown paper-car engine"):
         paper_car(loss, engine="diesel")
+
+
+def test_paper_car_with_the_epa_refitted_engine_model():
+    """willans-epa: the same engine with eta_i 0.433 instead of 0.369: fuel x 0.369 / 0.433."""
+    a = paper_car(loss, engine="willans").engine
+    b = paper_car(loss, engine="willans-epa").engine
+    assert b.max_torque_nm == a.max_torque_nm and b.motoring_torque_nm == a.motoring_torque_nm
+    np.testing.assert_allclose(b.fuel_g_per_s, np.asarray(a.fuel_g_per_s) * 0.369 / 0.433, rtol=1e-12)

@@ -165,3 +165,16 @@ def test_model_predicts_the_unseen_3l_map_from_size_and_power():
     grid = np.array([engine.fuel_rate(n, t, 50.0) for n, t in zip(caravan.speed_rpm[pts], caravan.torque_nm[pts])])
     direct = fuel_g_per_s(caravan.speed_rpm[pts], caravan.torque_nm[pts], geometry, DEFAULT_COEFFICIENTS)
     np.testing.assert_allclose(grid, direct, rtol=0.02)
+
+
+def test_epa_coefficients_are_the_recorded_fleet_refit():
+    """EPA_2022_COEFFICIENTS is what benchmarks/fleet_engine_efficiency.py found (its result file)."""
+    import json
+    from pathlib import Path
+
+    from benchkit.sim.engine_model import EPA_2022_COEFFICIENTS
+
+    rec = json.loads((Path(__file__).parents[2] / "benchmarks" / "results" / "fleet_engine_efficiency.json").read_text())
+    assert rec["indicated_efficiency_map"] == DEFAULT_COEFFICIENTS.indicated_efficiency
+    assert EPA_2022_COEFFICIENTS.indicated_efficiency == pytest.approx(rec["indicated_efficiency_fleet"], abs=5e-4)  # 3 digits
+    assert replace(EPA_2022_COEFFICIENTS, indicated_efficiency=DEFAULT_COEFFICIENTS.indicated_efficiency) == DEFAULT_COEFFICIENTS

@@ -46,7 +46,7 @@ def driveline_from_vehicle(spec: VehicleSpec, base_dir: str | Path, cvt_loss: Cv
 
 
 #: the vehicle presets benchkit bundles: name -> the ``paper_car`` engine option
-PRESETS = {"paper-car": "scaled-advisor", "paper-car-willans": "willans"}
+PRESETS = {"paper-car": "scaled-advisor", "paper-car-willans": "willans", "paper-car-willans-epa": "willans-epa"}
 
 
 def build_driveline(preset: str | None, vehicle: str | Path | None, cvt_loss: CvtLoss,

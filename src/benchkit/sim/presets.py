@@ -19,6 +19,8 @@ Not given; benchkit's assumptions (each a named constant below):
   (JF017E, 380 N·m) is built behind 3.5 L V6 engines; 249 kW from 3.5 L at 7000 r/min puts the
   peak BMEP at 13.5 bar, what naturally aspirated engines reach (a lower rated speed would need
   more). Chosen from these facts before any forecast was run, not from the drum results.
+  Option ``willans-epa`` (preset ``paper-car-willans-epa``): the same engine with the indicated
+  efficiency refitted fleet-wide on the bundled EPA file (0.433 instead of the 1991 map's 0.369).
 * accessory torque (Eq. 36): 4 N·m at 0 r/min rising linearly to 10 N·m at 6000 r/min.
 * final drive (intermediate x final) 5.6, wheel rolling radius 0.33 m (a 225/55 R17 tyre).
 * inertias: engine + TC pump 0.20, CVT input 0.05, CVT output 0.08, 1.0 per wheel [kg·m²].
@@ -109,13 +111,14 @@ def default_torque_converter(stall_k: float = STALL_K) -> TorqueConverter:
 
 
 #: the ``paper-car`` engine options (``paper_car(..., engine=...)``): name -> builder of the Engine
-PAPER_CAR_ENGINES = ("scaled-advisor", "willans")
+PAPER_CAR_ENGINES = ("scaled-advisor", "willans", "willans-epa")
 #: the engine model's attributes for the paper car (not given by the paper; see the module docstring)
 PAPER_CAR_ENGINE_MODEL = {"displacement_l": 3.5, "cylinders": 6, "rated_speed_rpm": 7000.0}
 
 
 def _paper_engine(engine: str) -> Engine | None:
-    builders = {"scaled-advisor": lambda: scaled_engine(RATED_POWER_KW / SOURCE_POWER_KW), "willans": lambda: None}
+    builders = {"scaled-advisor": lambda: scaled_engine(RATED_POWER_KW / SOURCE_POWER_KW), "willans": lambda: None,
+                "willans-epa": lambda: None}
     if engine not in builders:
         raise ValueError(f"unknown paper-car engine {engine!r}; available: {', '.join(PAPER_CAR_ENGINES)}")
     return builders[engine]()
@@ -124,14 +127,19 @@ def _paper_engine(engine: str) -> Engine | None:
 def paper_car_spec(engine: str = "scaled-advisor"):
     """The paper's test car as a :class:`benchkit.sim.car.CarSpec` (module docstring).
 
-    ``engine``: ``scaled-advisor`` (the Saturn map scaled to 249 kW) or ``willans`` (the
-    physical engine model, :mod:`benchkit.sim.engine_model`, of a 3.5 L V6 rated at 7000 r/min).
+    ``engine``: ``scaled-advisor`` (the Saturn map scaled to 249 kW), ``willans`` (the
+    physical engine model, :mod:`benchkit.sim.engine_model`, of a 3.5 L V6 rated at 7000 r/min,
+    coefficients fitted on the Saturn map) or ``willans-epa`` (the same with the indicated
+    efficiency refitted on the bundled EPA fleet, ``EPA_2022_COEFFICIENTS``: calibrated on the
+    EPA cars, not on this car's drum results).
     """
     from benchkit.sim.car import CarSpec
 
     p = PAPER_CAR
     rl = p["road_load"]
     j = p["inertia_kgm2"]
+    from benchkit.sim.engine_model import EPA_2022_COEFFICIENTS
+
     notes = {"preset": "paper-car", "engine_option": engine}
     if engine == "scaled-advisor":
         notes["engine_scale"] = RATED_POWER_KW / SOURCE_POWER_KW
@@ -143,7 +151,9 @@ def paper_car_spec(engine: str = "scaled-advisor"):
                    fuel_cutoff_rpm=1100.0, fuel_density_kg_per_l=p["fuel_density_kg_per_l"],
                    j_engine_kgm2=j["engine"], j_cvt_input_kgm2=j["cvt_input"], j_cvt_output_kgm2=j["cvt_output"],
                    j_wheel_kgm2=j["wheel"], n_wheels=p["n_wheels"], tcc_lock_kmh=p["tcc_lock_kmh"],
-                   tcc_unlock_kmh=p["tcc_unlock_kmh"], stall_k=STALL_K, notes=notes, **PAPER_CAR_ENGINE_MODEL)
+                   tcc_unlock_kmh=p["tcc_unlock_kmh"], stall_k=STALL_K, notes=notes,
+                   engine_coefficients=EPA_2022_COEFFICIENTS if engine == "willans-epa" else None,
+                   **PAPER_CAR_ENGINE_MODEL)
 
 
 def paper_car(cvt_loss: CvtLoss, schedule: SpeedSchedule | None = None, engine: str = "scaled-advisor") -> Driveline:
