@@ -7,10 +7,25 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from benchkit.sim.car import CarSpec, CarSpecError, build_car, check_power_for, overdrive_ratio, required_power_kw, road_load_from_epa
+from benchkit.sim.car import (
+    CarSpec,
+    CarSpecError,
+    build_car,
+    check_power_for,
+    overdrive_ratio,
+    required_power_kw,
+    road_load_from_epa,
+)
 from benchkit.sim.cycles import Cycle, get_cycle
 from benchkit.sim.engine import RPM_TO_RADS
-from benchkit.sim.presets import PAPER_CAR, RATED_POWER_KW, SOURCE_POWER_KW, paper_car, paper_car_spec, scaled_engine
+from benchkit.sim.presets import (
+    PAPER_CAR,
+    RATED_POWER_KW,
+    SOURCE_POWER_KW,
+    paper_car,
+    paper_car_spec,
+    scaled_engine,
+)
 from benchkit.sim.road import RoadLoad
 
 HAND = 1e-4  # hand calculations below are written to 5 significant digits
@@ -22,8 +37,8 @@ def loss(ratio, n, t):
 
 
 def car(**kw) -> CarSpec:
-    base = dict(name="test", mass_kg=1500.0, road_load=road_load_from_epa(30.0, 0.2, 0.02), rated_power_kw=110.0,
-                displacement_l=2.0, cylinders=4, final_drive_ratio=4.0, wheel_radius_m=0.32, n_v_rpm_per_mph=30.0)
+    base = {"name": "test", "mass_kg": 1500.0, "road_load": road_load_from_epa(30.0, 0.2, 0.02), "rated_power_kw": 110.0,
+            "displacement_l": 2.0, "cylinders": 4, "final_drive_ratio": 4.0, "wheel_radius_m": 0.32, "n_v_rpm_per_mph": 30.0}
     return CarSpec(**{**base, **kw})
 
 

@@ -22,10 +22,17 @@ with the attribute named (``benchkit.sim.car.CarSpecError``) and is listed, not 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
+from benchkit.sim.car import (
+    CarSpec,
+    build_car,
+    car_engine,
+    overdrive_ratio,
+    road_load_from_epa,
+)
 from benchkit.sim.engine_model import DEFAULT_COEFFICIENTS, EngineModelCoefficients
-from benchkit.sim.car import CarSpec, build_car, car_engine, overdrive_ratio, road_load_from_epa
 from benchkit.sim.model import CvtLoss, Driveline
 from benchkit.sim.presets import SOURCE_DISPLACEMENT_L, SOURCE_POWER_KW, scaled_engine
 
@@ -90,7 +97,7 @@ def cylinders_of(row: dict) -> int:
     """The row's cylinder count; where the table has none, about 0.5 L per cylinder (typical of
     current gasoline engines), as 3, 4, 6 or 8."""
     z = row.get("cylinders")
-    if z is not None and z == z:  # present and not NaN
+    if z is not None and not math.isnan(float(z)):
         return int(z)
     want = float(row["displacement_l"]) / 0.5
     return min((3, 4, 6, 8), key=lambda c: abs(c - want))

@@ -214,5 +214,13 @@ def build_car(spec: CarSpec, cvt_loss: CvtLoss, *, cycles=()) -> Driveline:
     return dl
 
 
-__all__ = ["CarSpec", "CarSpecError", "build_car", "car_engine", "check_power_for", "required_power_kw",
-           "road_load_from_epa", "overdrive_ratio"]
+__all__ = [
+    "CarSpec",
+    "CarSpecError",
+    "build_car",
+    "car_engine",
+    "check_power_for",
+    "overdrive_ratio",
+    "required_power_kw",
+    "road_load_from_epa",
+]

@@ -110,7 +110,7 @@ class EngineGeometry:
     stroke_m: float
 
     @classmethod
-    def of(cls, displacement_l: float, cylinders: int, stroke_m: float | None = None) -> "EngineGeometry":
+    def of(cls, displacement_l: float, cylinders: int, stroke_m: float | None = None) -> EngineGeometry:
         if not displacement_l > 0:
             raise ValueError(f"displacement_l must be > 0, got {displacement_l!r}")
         if int(cylinders) != cylinders or cylinders < 1:
