@@ -25,6 +25,7 @@ from benchkit.sim.presets import (
     paper_car,
     paper_car_spec,
     scaled_engine,
+    write_paper_car,
 )
 from benchkit.sim.road import RoadLoad
 
@@ -134,3 +135,19 @@ def test_paper_car_with_the_epa_refitted_engine_model():
     b = paper_car(loss, engine="willans-epa").engine
     assert b.max_torque_nm == a.max_torque_nm and b.motoring_torque_nm == a.motoring_torque_nm
     np.testing.assert_allclose(b.fuel_g_per_s, np.asarray(a.fuel_g_per_s) * 0.369 / 0.433, rtol=1e-12)
+
+
+def test_written_vehicle_json_carries_the_engine_model(tmp_path):
+    """write_paper_car(engine="willans"): a vehicle.json whose maps are the engine model's, so
+    every command that reads a vehicle.json uses it; read back it is the same engine (CSV: 6 digits)."""
+    from benchkit.io.vehicle import read_vehicle
+    from benchkit.sim.build import driveline_from_vehicle
+
+    vj = write_paper_car(tmp_path / "car", engine="willans")
+    spec, base = read_vehicle(vj)
+    e = driveline_from_vehicle(spec, base, loss).engine
+    ref = paper_car(loss, engine="willans").engine
+    np.testing.assert_allclose(e.fuel_g_per_s, ref.fuel_g_per_s, rtol=1e-5)
+    np.testing.assert_allclose(e.max_torque_nm, ref.max_torque_nm, rtol=1e-5)
+    np.testing.assert_allclose(e.motoring_torque_nm, ref.motoring_torque_nm, rtol=1e-5)
+    assert e.accessory == ref.accessory and e.idle_speed_rpm == ref.idle_speed_rpm

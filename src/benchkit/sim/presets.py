@@ -179,16 +179,19 @@ def variogram_for(dl: Driveline) -> SpeedSchedule:
                               force_available=dl.force_available_n)
 
 
-def write_paper_car(folder: str | Path) -> Path:
+def write_paper_car(folder: str | Path, engine: str = "scaled-advisor") -> Path:
     """Write the preset as a contract ``vehicle.json`` with its engine CSVs into ``folder``.
 
     A template for other cars, and the same car ``--vehicle`` reads: ``benchkit forecast
-    --vehicle <folder>/vehicle.json`` forecasts what ``--preset paper-car`` does.
+    --vehicle <folder>/vehicle.json`` forecasts what ``--preset paper-car`` does. ``engine``
+    (:data:`PAPER_CAR_ENGINES`): with ``willans`` or ``willans-epa`` the engine model's maps are
+    written, so that any command reading a ``vehicle.json`` uses the engine model.
     """
     from benchkit.io.atomic import atomic_write_json, atomic_write_text
+    from benchkit.sim.car import car_engine
 
     folder = Path(folder)
-    eng = scaled_engine(RATED_POWER_KW / SOURCE_POWER_KW)
+    eng = car_engine(paper_car_spec(engine))
     rows = [f"{n:g},{t:.6g},{z:.6g}" for n, zrow in zip(eng.fuel_speeds_rpm, eng.fuel_g_per_s)
             for t, z in zip(eng.fuel_torques_nm, zrow)]
     atomic_write_text(folder / "engine_fuel_map.csv", "speed_rpm,torque_nm,fuel_g_per_s\n" + "\n".join(rows) + "\n")
@@ -197,8 +200,8 @@ def write_paper_car(folder: str | Path) -> Path:
     tc = default_torque_converter()
     k = [(1.0 / c ** 0.5) if c > 0 else 1e9 for c in tc.pump_coeff]
     doc = {**PAPER_CAR, "engine": {"fuel_map": "engine_fuel_map.csv", "full_load": "engine_full_load.csv",
-                                   "accessory_torque_nm": [list(a) for a in ACCESSORY], "fuel_cutoff_rpm": 1100.0},
+                                   "accessory_torque_nm": [list(a) for a in eng.accessory], "fuel_cutoff_rpm": eng.fuel_cutoff_rpm},
            "torque_converter": {"speed_ratio": tc.speed_ratio, "torque_ratio": tc.torque_ratio,
                                 "capacity_factor_rpm_per_sqrt_nm": k},
-           "notes": "benchkit paper-car preset; assumptions in benchkit/sim/presets.py"}
+           "notes": f"benchkit paper-car preset, engine {engine}; assumptions in benchkit/sim/presets.py"}
     return atomic_write_json(folder / "vehicle.json", doc)
