@@ -203,5 +203,6 @@ def write_paper_car(folder: str | Path, engine: str = "scaled-advisor") -> Path:
                                    "accessory_torque_nm": [list(a) for a in eng.accessory], "fuel_cutoff_rpm": eng.fuel_cutoff_rpm},
            "torque_converter": {"speed_ratio": tc.speed_ratio, "torque_ratio": tc.torque_ratio,
                                 "capacity_factor_rpm_per_sqrt_nm": k},
-           "notes": f"benchkit paper-car preset, engine {engine}; assumptions in benchkit/sim/presets.py"}
+           "notes": "benchkit paper-car preset" + ("" if engine == "scaled-advisor" else f", engine {engine}")
+                    + "; assumptions in benchkit/sim/presets.py"}
     return atomic_write_json(folder / "vehicle.json", doc)
