@@ -2,26 +2,26 @@
 
 The model works in mean effective pressures [bar] (work per cycle over displacement), so that
 one set of coefficients describes engines of any size (Heywood, *Internal Combustion Engine
-Fundamentals*, McGraw-Hill 1988, sections 2.7 and 13.1):
+Fundamentals*, McGraw-Hill 1988, chapters 2 and 13):
 
     IMEP_g = BMEP + FMEP + PMEP                          gross indicated = brake + friction + pumping
     fuel MEP = IMEP_g / eta_i                            the Willans line (slope 1 / eta_i)
     fuel [g/s] = fuel MEP * V_d * n / 120 / LHV          four-stroke: one cycle per two revolutions
 
 * **Friction**, a Chen–Flynn-type form (Chen & Flynn, "Development of a single cylinder
-  compression ignition research engine", SAE 650733; Heywood section 13.5, and the form of the
+  compression ignition research engine", SAE 650733; Heywood ch. 13, and the form of the
   friction model of GT-Power):
 
       FMEP = c0 + c_load * IMEP_g + c1 S_p + c2 S_p²     S_p = 2 stroke n / 60 [m/s]
 
   Chen and Flynn's load term is proportional to the peak cylinder pressure p_max; in a
-  throttled SI engine p_max scales with the cylinder charge and so with the gross IMEP (peak
-  pressure is about six times the gross IMEP, Heywood Fig. 9-4), so ``c_load`` multiplies IMEP_g.
+  throttled SI engine p_max rises with the cylinder charge and so with the gross IMEP, so here
+  ``c_load`` multiplies IMEP_g (a p_max-like term without a combustion model).
   Displacement enters through the mean-effective-pressure form (friction work scales with
   V_d), the cylinder count and size through the stroke: with the same displacement and speed an
   engine with more, smaller cylinders has a shorter stroke and a lower piston speed.
 * **Pumping**, throttled part load: the cylinder charge, and so IMEP_g, is proportional to the
-  manifold pressure p_man (Heywood section 6.2), with ``imep_at_atm_bar`` the gross IMEP at
+  manifold pressure p_man (Heywood ch. 6), with ``imep_at_atm_bar`` the gross IMEP at
   p_man = p_atm; the pumping loop is p_exh - p_man:
 
       p_man = clip(p_atm IMEP_g / imep_at_atm, p_closed, p_atm)
@@ -32,13 +32,13 @@ Fundamentals*, McGraw-Hill 1988, sections 2.7 and 13.1):
   back pressure ``p_back`` remains (a simplification, stated so).
 * **Full-load enrichment**: above ``enrichment_from`` of the full-load torque the fuel rises
   linearly to ``enrichment_factor`` at full load (maximum-power mixtures are about 10 % rich,
-  Heywood section 7.1).
+  Heywood ch. 7).
 * **Full-load curve** from rated power: :data:`FULL_LOAD_SHAPE`, torque over speed / rated
   speed, normalised so that the power at the rated speed is the rated power (and the largest).
 * **Motoring torque** from the same friction plus the closed-throttle pumping loop:
   T_M = -(FMEP(IMEP_g = 0) + p_back + p_atm - p_closed) V_d / (4 pi).
 * **Bore and stroke**, when not given: a square engine (bore = stroke), so that
-  V_d = z pi/4 B² S gives S = (4 V_d / (pi z))^(1/3). Real engines lie within about ±15 % of
+  V_d = z pi/4 B² S gives S = (4 V_d / (pi z))^(1/3). Real engines lie within about ±20 % of
   square (Saturn 1.9 L: 82 x 90 mm; the 3.0 L V6 of the Caravan: 91.1 x 76 mm).
 
 The result is a benchkit :class:`~benchkit.sim.engine.Engine` with a full-grid fuel map, rows at
