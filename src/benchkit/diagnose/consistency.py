@@ -32,13 +32,13 @@ def throttle_torque_check(log: DrumLog, engine: Engine) -> dict:
     ch = log.channels
     n, a, t = (np.asarray(ch[k], dtype=float) for k in ("engine_speed_rpm", "throttle_pct", "engine_torque_nm"))
     use = (a > 0.5) & (n >= engine.speeds_rpm[0]) & (n <= engine.max_speed_rpm) & np.isfinite(t)
-    out = {"file": log.file, "samples": int(use.sum()), "median_abs_nm": float("nan"), "p90_abs_nm": float("nan"),
-           "limit_nm": limit_nm(engine), "flagged": False}
+    out: dict = {"file": log.file, "samples": int(use.sum()), "median_abs_nm": float("nan"),
+                 "p90_abs_nm": float("nan"), "limit_nm": limit_nm(engine), "flagged": False}
     if use.sum() < 10:
         return out
     ns, al, z = engine.throttle_table()
     model = physics.bilinear_many(ns, al, z, np.ascontiguousarray(n[use]), np.ascontiguousarray(a[use]))  # Eq. 1
     d = np.abs(t[use] - model)
-    out["median_abs_nm"], out["p90_abs_nm"] = float(np.median(d)), float(np.percentile(d, 90))
-    out["flagged"] = out["median_abs_nm"] > out["limit_nm"]
+    median, p90 = float(np.median(d)), float(np.percentile(d, 90))
+    out.update(median_abs_nm=median, p90_abs_nm=p90, flagged=median > out["limit_nm"])
     return out

@@ -68,7 +68,7 @@ def build_driveline(preset: str | None, vehicle: str | Path | None, cvt_loss: Cv
         spec, base = read_vehicle(vehicle)
         return driveline_from_vehicle(spec, base, cvt_loss, schedule)
     if preset not in (None, *PRESETS):
-        raise InputError(preset, f"unknown preset; available: {', '.join(PRESETS)}")
+        raise InputError(str(preset), f"unknown preset; available: {', '.join(PRESETS)}")
     from benchkit.sim.presets import paper_car
 
     return paper_car(cvt_loss, schedule, engine=PRESETS[preset or "paper-car"])
