@@ -123,6 +123,9 @@ def reduce(
     out: Path = typer.Option(Path("processed"), "--out", help="Output root; results go to <out>/<campaign>/."),
     workers: int = typer.Option(0, "--workers", help="Parallel readers (0: one per core)."),
     strict: bool = typer.Option(False, "--strict", help="Exit 1 when any run was excluded, not only when a campaign failed."),
+    max_excluded_share: float = typer.Option(0.5, "--max-excluded-share", min=0.0, max=1.0,
+                                             help="Refuse (keep the previous outputs, exit 1) a campaign with more "
+                                                  "than this share of its runs excluded."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
 ) -> None:
     """Reduce bench logs to test points with bounds and uncertainty (Eq. 37-42)."""
@@ -131,7 +134,7 @@ def reduce(
 
     if not raw.exists():
         _fail(InputError(raw, "no such file or folder"), 1)
-    settings = ReduceSettings(workers=workers, progress=sys.stderr.isatty())
+    settings = ReduceSettings(workers=workers, progress=sys.stderr.isatty(), max_excluded_share=max_excluded_share)
     results = reduce_tree(raw, out, settings)
     for r in results:
         _err(summary_text(r))

@@ -373,3 +373,92 @@ def test_ten_conditions_read_fast(drum):
     assert len(res.tests) == 10 and res.excluded == []
     # about 0.1 s on a laptop core (~90 000 samples); 2 s leaves room for a loaded CI machine
     assert elapsed < 2.0
+
+
+# -- the log against its named condition, containment, ranges (issue 17) -------------------
+
+
+def _cycle_log(name: str) -> pd.DataFrame:
+    c = get_cycle(name)
+    t = np.arange(round(c.duration_s * RATE_HZ) + 1) / RATE_HZ
+    return _channels(t, np.interp(t, c.time_s, c.speed_kmh))
+
+
+def test_nedc_log_listed_as_hwfet_is_excluded(drum):
+    write_log(drum, "tests/hwfet_1.csv", _cycle_log("nedc"))  # 1180 s of NEDC under the HWFET name
+    write_index(drum, [(EUDC, "eudc", "driver", 1), ("tests/hwfet_1.csv", "hwfet", "driver", 1)])
+    reason = _excluded_only(read_drum_folder(drum), "tests/hwfet_1.csv", EUDC)
+    assert "does not match the hwfet cycle" in reason and "1180" in reason and "765" in reason
+
+
+def test_log_with_the_cycles_length_but_another_distance_is_excluded(drum):
+    df = _cycle_log("hwfet")
+    df["vehicle_speed_kmh"] *= 0.6  # the right duration, 40 % short of the cycle's distance
+    write_log(drum, "tests/hwfet_1.csv", df)
+    write_index(drum, [(EUDC, "eudc", "driver", 1), ("tests/hwfet_1.csv", "hwfet", "driver", 1)])
+    reason = _excluded_only(read_drum_folder(drum), "tests/hwfet_1.csv", EUDC)
+    assert "km driven" in reason and "16.5" in reason  # the HWFET covers 16.5 km
+
+
+def test_log_with_the_cycles_length_and_distance_but_another_trace_is_excluded(drum):
+    df = _cycle_log("hwfet")
+    df["vehicle_speed_kmh"] = df["vehicle_speed_kmh"].to_numpy()[::-1]  # the trace driven backwards
+    write_log(drum, "tests/hwfet_1.csv", df)
+    write_index(drum, [(EUDC, "eudc", "driver", 1), ("tests/hwfet_1.csv", "hwfet", "driver", 1)])
+    reason = _excluded_only(read_drum_folder(drum), "tests/hwfet_1.csv", EUDC)
+    assert "does not follow the hwfet speed trace" in reason and "RMS" in reason
+
+
+def test_driver_within_two_kmh_of_the_trace_is_accepted(drum):
+    df = _cycle_log("hwfet")
+    df["vehicle_speed_kmh"] = np.clip(df["vehicle_speed_kmh"] + 2.0 * np.sin(df["time_s"] / 7.0), 0.0, None)
+    write_log(drum, "tests/hwfet_1.csv", df)
+    write_index(drum, [("tests/hwfet_1.csv", "hwfet", "driver", 1)])
+    assert _test(read_drum_folder(drum), "tests/hwfet_1.csv").condition == "hwfet"
+
+
+@pytest.mark.parametrize("name", ["../outside.csv", "/etc/passwd", "link.csv", "linkdir/eudc_1.csv"])
+def test_log_outside_the_folder_is_refused_without_its_content(drum, tmp_path, name):
+    outside = tmp_path / "outside.csv"
+    eudc_log().to_csv(outside, index=False)
+    (drum / "link.csv").symlink_to(outside)
+    (tmp_path / "odir").mkdir()
+    eudc_log().to_csv(tmp_path / "odir" / "eudc_1.csv", index=False)
+    (drum / "linkdir").symlink_to(tmp_path / "odir")
+    write_index(drum, [(name, "eudc", "driver", 1), (CONST, "const90", "cruise", 1)])
+    reason = _excluded_only(read_drum_folder(drum), name, CONST)
+    assert "inside" in reason and name in reason
+    assert "time_s" not in reason and "root" not in reason  # no byte of the file is quoted
+
+
+def test_const_speed_beyond_range_is_refused(drum):
+    write_index(drum, [(EUDC, "eudc", "driver", 1), (CONST, "const9000", "cruise", 1)])
+    reason = _excluded_only(read_drum_folder(drum), CONST, EUDC)
+    assert "const9000" in reason and "300 km/h" in reason
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("curb_mass_kg", "Infinity", "not a finite number"),
+    ("wheel_radius_m", "1e308", "physical range"),
+    ("road_load", '{"f0_n": 0.0, "f1_n_per_kmh": 0.0, "f2_n_per_kmh2": 0.0}', "road_load.f0_n"),
+])
+def test_vehicle_numbers_finite_and_in_range(drum, key, value, words):
+    doc = json.loads((drum / "vehicle.json").read_text())
+    doc[key] = "__X__"
+    (drum / "vehicle.json").write_text(json.dumps(doc).replace('"__X__"', value))
+    with pytest.raises(InputError) as e:
+        read_drum_folder(drum)
+    assert "vehicle.json" in str(e.value) and key in str(e.value) and words in str(e.value)
+
+
+@pytest.mark.parametrize("ref", ["../fuel.csv", "/etc/passwd", "link.csv"])
+def test_vehicle_file_reference_outside_the_folder_is_refused(drum, tmp_path, ref):
+    (tmp_path / "fuel.csv").write_text("root:x:0:0:root:/root:/bin/bash\n")
+    (drum / "link.csv").symlink_to(tmp_path / "fuel.csv")
+    doc = json.loads((drum / "vehicle.json").read_text())
+    doc["engine"]["fuel_map"] = ref
+    (drum / "vehicle.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError) as e:
+        read_drum_folder(drum)
+    msg = str(e.value)
+    assert "engine.fuel_map" in msg and "inside" in msg and "root:x" not in msg

@@ -61,13 +61,45 @@ def atomic_write_json(path: str | Path, obj: Any) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=json_default) + "\n")
 
 
-def atomic_write_parquet(path: str | Path, table: pa.Table | Any) -> Path:
-    """Write a pyarrow Table (or pandas DataFrame) as Parquet, atomically."""
+def json_bytes(obj: Any) -> bytes:
+    """``obj`` as the JSON benchkit writes (sorted keys, indented); NaN and inf are refused."""
+    return (json.dumps(obj, indent=2, sort_keys=True, default=json_default, allow_nan=False) + "\n").encode("utf-8")
+
+
+def parquet_bytes(table: pa.Table | Any) -> bytes:
+    """A pyarrow Table (or pandas DataFrame) as Parquet bytes, with data-page CRC checksums.
+
+    Raises ValueError for a float column holding ±inf: no output table carries one (NaN is
+    benchkit's "no value", e.g. a standard deviation of one repeat).
+    """
     if not isinstance(table, pa.Table):
         table = pa.Table.from_pandas(table, preserve_index=False)
+    import numpy as np
+    import pyarrow.compute as pc
+
+    for name, col in zip(table.column_names, table.columns):
+        if pa.types.is_floating(col.type) and col.null_count < len(col):
+            if pc.any(pc.is_inf(col)).as_py():
+                k = int(np.flatnonzero(np.isinf(col.to_numpy(zero_copy_only=False)))[0])
+                raise ValueError(f"column {name!r} row {k + 1} is infinite: benchkit never writes a non-finite value")
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink)
-    return atomic_write_bytes(path, sink.getvalue().to_pybytes())
+    pq.write_table(table, sink, write_page_checksum=True)
+    return sink.getvalue().to_pybytes()
+
+
+def atomic_write_parquet(path: str | Path, table: pa.Table | Any) -> Path:
+    """Write a pyarrow Table (or pandas DataFrame) as Parquet, atomically (:func:`parquet_bytes`)."""
+    return atomic_write_bytes(path, parquet_bytes(table))
+
+
+def output_error(path: str | Path, exc: OSError) -> str:
+    """A one-line message for an output that could not be written (full disk, read-only, ...)."""
+    import errno
+
+    why = {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only",
+           errno.EACCES: "permission denied", errno.EPERM: "permission denied",
+           errno.EDQUOT: "the disk quota is exceeded"}.get(exc.errno, exc.strerror or type(exc).__name__)
+    return f"cannot write the outputs in {path}: {why} ({exc.strerror or exc})"
 
 
 def json_default(o: Any) -> Any:

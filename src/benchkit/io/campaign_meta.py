@@ -15,6 +15,7 @@ from pydantic import (
 )
 
 from benchkit.io.errors import InputError, pydantic_problem, read_json_object
+from benchkit.io.plausible import CAMPAIGN_RANGES, check_json_numbers
 
 
 class ExpCurve(BaseModel):
@@ -78,6 +79,7 @@ def read_campaign_meta(folder: str | Path) -> CampaignMeta:
                                "(keys final_drive_ratio, sample_rate_hz, oil_temp_setpoint_c, "
                                "oil_temp_tolerance_c; see the data contract)")
     raw = read_json_object(path)
+    check_json_numbers(raw, path, CAMPAIGN_RANGES)  # finite and in range, key named
     try:
         meta = CampaignMeta.model_validate(raw)
     except ValidationError as exc:

@@ -25,7 +25,9 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from benchkit.io.containment import resolve_inside
 from benchkit.io.errors import InputError
+from benchkit.io.plausible import MAX_CONST_SPEED_KMH
 from benchkit.io.run_log import (
     longest_run,
     numeric_channels,
@@ -51,6 +53,13 @@ SAMPLE_INTERVAL_TOLERANCE = 0.02
 MAX_NAN_GAP_S = 0.5
 #: a cycle test may end this much before the cycle's end and still count as covering it [s]
 CYCLE_END_TOLERANCE_S = 2.0
+#: a cycle test may run on this much past the cycle's end (the logger stopped late) [s]
+CYCLE_OVERRUN_TOLERANCE_S = 30.0
+#: a cycle test's distance must lie within this share of the cycle's own distance [-]
+CYCLE_DISTANCE_TOLERANCE = 0.10
+#: largest RMS deviation of a cycle test's speed from the cycle's trace over the cycle [km/h]
+#: (drivers hold the trace to about ±2 km/h; another cycle's trace is tens of km/h off)
+CYCLE_SPEED_RMS_KMH = 8.0
 #: a constant-speed test's mean speed must lie within this of its set speed [km/h]
 CONST_SPEED_TOLERANCE_KMH = 3.0
 #: shortest hold of a constant-speed test (GB/T 12545.1) [s]
@@ -191,11 +200,17 @@ def read_drum_folder(folder: str | Path) -> DrumFolder:
     vehicle, vehicle_dir = read_vehicle(folder / "vehicle.json")
     entries, excluded = _read_tests_csv(folder)
     out = DrumFolder(folder=folder, vehicle=vehicle, vehicle_dir=vehicle_dir, excluded=excluded)
-    listed = {_resolve(folder, e["file"]).resolve() for e in excluded if e["file"]}
-    for entry in entries:
-        path = _resolve(folder, entry.file)
-        listed.add(path.resolve())
+    listed = set()
+    for e in excluded:
         try:
+            if e["file"]:
+                listed.add(_resolve(folder, e["file"]).resolve())
+        except InputError:
+            pass  # a refused row naming a file outside the folder: nothing to count as listed
+    for entry in entries:
+        try:
+            path = _resolve(folder, entry.file, f"tests.csv row {entry.row}")
+            listed.add(path.resolve())
             out.tests.append(_read_log(path, entry))
         except InputError as exc:
             out.excluded.append({"file": entry.file, "reason": exc.reason})
@@ -209,11 +224,12 @@ def read_drum_folder(folder: str | Path) -> DrumFolder:
     return out
 
 
-def _resolve(folder: Path, file: str) -> Path:
-    """``file`` relative to the drum folder; a bare name that only exists under ``tests/`` is found there."""
-    path = folder / file
+def _resolve(folder: Path, file: str, what: str = "tests.csv") -> Path:
+    """``file`` relative to the drum folder; a bare name that only exists under ``tests/`` is found
+    there. Refused (InputError) unless it lies inside the folder (:func:`resolve_inside`)."""
+    path = resolve_inside(folder, file, what)
     if not path.exists() and (folder / "tests" / file).exists():
-        return folder / "tests" / file
+        return resolve_inside(folder, f"tests/{file}", what)
     return path
 
 
@@ -278,8 +294,9 @@ def _parse_row(rec: dict, k: int) -> _Entry:
     except ValueError as exc:
         raise ValueError(f"condition '{cond_raw}': {exc}") from None
     set_speed = float(m.group(1)) if m else None
-    if set_speed is not None and set_speed <= 0:
-        raise ValueError(f"condition '{cond_raw}': a constant-speed test needs a speed above 0 km/h")
+    if set_speed is not None and not 0 < set_speed <= MAX_CONST_SPEED_KMH:
+        raise ValueError(f"condition '{cond_raw}': a constant-speed test needs a speed above 0 and at most "
+                         f"{MAX_CONST_SPEED_KMH:g} km/h")
     mode = str(rec["mode"]).strip().lower()
     if mode not in MODES:
         raise ValueError(f"mode '{str(rec['mode']).strip()}' is not one of {', '.join(MODES)}")
@@ -307,6 +324,7 @@ def _read_log(path: Path, entry: _Entry) -> DrumLog:
     med = float(np.median(np.diff(t)))
     duration = float(t[-1] - t[0] + med)
     _check_coverage(path, entry, v, duration)
+    _check_cycle_trace(path, entry, t, v)
     dist_int = float(np.trapezoid(v, t)) / 3600.0
     if "distance_km" in data:
         distance = float(data["distance_km"][-1])
@@ -398,6 +416,10 @@ def _check_coverage(path: Path, entry: _Entry, speed_kmh: np.ndarray, duration_s
             raise InputError(path, f"does not cover the {entry.condition} cycle: {duration_s:.1f} s logged, the "
                                    f"cycle lasts {entry.cycle_duration_s:g} s (at least {need:g} s needed)",
                              channel="time_s")
+        if duration_s > entry.cycle_duration_s + CYCLE_OVERRUN_TOLERANCE_S:
+            raise InputError(path, f"does not match the {entry.condition} cycle: {duration_s:.1f} s logged, the cycle "
+                                   f"lasts {entry.cycle_duration_s:g} s (at most {CYCLE_OVERRUN_TOLERANCE_S:g} s more "
+                                   "allowed): is the condition in tests.csv right?", channel="time_s")
         return
     v = entry.set_speed_kmh
     if duration_s < CONST_MIN_HOLD_S - _TIME_EPS_S:
@@ -407,3 +429,26 @@ def _check_coverage(path: Path, entry: _Entry, speed_kmh: np.ndarray, duration_s
     if abs(mean - v) > CONST_SPEED_TOLERANCE_KMH:
         raise InputError(path, f"{entry.condition}: mean speed {mean:.2f} km/h does not hold {v:g} km/h "
                                f"(within ±{CONST_SPEED_TOLERANCE_KMH:g} km/h)", channel="vehicle_speed_kmh")
+
+
+def _check_cycle_trace(path: Path, entry: _Entry, t: np.ndarray, v: np.ndarray) -> None:
+    """A cycle test's distance and speed trace against its named cycle (constant tests: no-op)."""
+    if entry.set_speed_kmh is not None:
+        return
+    from benchkit.sim.cycles import get_cycle
+
+    cycle = get_cycle(entry.condition)
+    rel = t - t[0]
+    within = rel <= cycle.duration_s
+    want_km = float(np.trapezoid(cycle.speed_kmh, cycle.time_s)) / 3600.0
+    got_km = float(np.trapezoid(v[within], rel[within])) / 3600.0
+    if want_km > 0 and abs(got_km - want_km) > CYCLE_DISTANCE_TOLERANCE * want_km:
+        raise InputError(path, f"does not match the {entry.condition} cycle: {got_km:.2f} km driven over the cycle's "
+                               f"{cycle.duration_s:g} s, the cycle covers {want_km:.2f} km (±{CYCLE_DISTANCE_TOLERANCE:.0%} "
+                               "allowed): is the condition in tests.csv right?", channel="vehicle_speed_kmh")
+    trace = np.interp(rel[within], cycle.time_s, cycle.speed_kmh)
+    rms = float(np.sqrt(np.mean((v[within] - trace) ** 2)))
+    if rms > CYCLE_SPEED_RMS_KMH:
+        raise InputError(path, f"does not follow the {entry.condition} speed trace: RMS deviation {rms:.1f} km/h "
+                               f"(at most {CYCLE_SPEED_RMS_KMH:g} km/h): is the condition in tests.csv right?",
+                         channel="vehicle_speed_kmh")

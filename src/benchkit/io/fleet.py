@@ -17,7 +17,7 @@ FLEET_COLUMNS: dict[str, tuple[float, float] | None] = {
     "make": None, "model": None, "test_vehicle_id": None,
     "displacement_l": (0.5, 8.0), "rated_hp": (40.0, 800.0), "etw_lb": (1500.0, 8000.0),
     "axle_ratio": (1.5, 10.0), "n_v_ratio": (10.0, 80.0),
-    "target_a_lbf": (0.0, 200.0), "target_b_lbf_per_mph": (-5.0, 5.0), "target_c_lbf_per_mph2": (0.0, 0.2),
+    "target_a_lbf": (5.0, 200.0), "target_b_lbf_per_mph": (-5.0, 5.0), "target_c_lbf_per_mph2": (0.005, 0.2),
     "ftp_mpg": (5.0, 150.0), "hwfet_mpg": (5.0, 150.0),
 }
 #: optional measured columns (NaN allowed: that bag is then not compared)

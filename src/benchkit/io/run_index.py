@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.io.errors import InputError
+from benchkit.io.plausible import RUN_INDEX_RANGES, check_range
 
 KINDS = ("cvt", "input_equipment", "output_equipment")
 INDEX_COLUMNS = ("file", "kind", "ratio", "input_speed_rpm", "input_torque_nm", "output_speed_rpm", "repeat")
@@ -75,6 +76,7 @@ def _num(rec: dict, col: str, required: bool) -> float:
         raise ValueError(f"'{col}' = '{s}' is not a number") from None
     if not np.isfinite(v) or v < 0:
         raise ValueError(f"'{col}' = '{s}' must be a finite non-negative number")
+    check_range(col, v, RUN_INDEX_RANGES)
     return v
 
 

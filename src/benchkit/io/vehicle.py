@@ -19,7 +19,9 @@ from pydantic import (
     model_validator,
 )
 
+from benchkit.io.containment import resolve_inside
 from benchkit.io.errors import InputError, pydantic_problem, read_json_object
+from benchkit.io.plausible import VEHICLE_RANGES, check_json_numbers
 
 
 class RoadLoad(BaseModel):
@@ -100,7 +102,9 @@ class VehicleSpec(BaseModel):
 
 
 def parse_vehicle(raw: dict, source: str | Path = "vehicle.json") -> VehicleSpec:
-    """Validate a vehicle dict; errors name ``source`` and the key."""
+    """Validate a vehicle dict; errors name ``source`` and the key (numbers finite and in
+    :data:`benchkit.io.plausible.VEHICLE_RANGES`)."""
+    check_json_numbers(raw, source, VEHICLE_RANGES)
     try:
         return VehicleSpec.model_validate(raw)
     except ValidationError as exc:
@@ -114,12 +118,16 @@ def read_vehicle(path: str | Path) -> tuple[VehicleSpec, Path]:
         raise InputError(path, "vehicle file not found")
     raw = read_json_object(path)
     spec = parse_vehicle(raw, path)
-    for key in ("fuel_map", "full_load", "throttle_map"):
-        ref = getattr(spec.engine, key)
-        if ref is not None and not (path.parent / ref).is_file():
-            raise InputError(path, f"key 'engine.{key}': file '{ref}' not found next to vehicle.json")
-    if spec.cvt_schedule is not None and not (path.parent / spec.cvt_schedule).is_file():
-        raise InputError(path, f"key 'cvt_schedule': file '{spec.cvt_schedule}' not found next to vehicle.json")
+    refs = [(f"engine.{k}", getattr(spec.engine, k)) for k in ("fuel_map", "full_load", "throttle_map")]
+    for key, ref in [*refs, ("cvt_schedule", spec.cvt_schedule)]:
+        if ref is None:
+            continue
+        try:
+            target = resolve_inside(path.parent, ref, f"vehicle.json key '{key}'")
+        except InputError as exc:
+            raise InputError(path, exc.problem) from None
+        if not target.is_file():
+            raise InputError(path, f"key '{key}': file '{ref}' not found next to vehicle.json")
     return spec, path.parent
 
 

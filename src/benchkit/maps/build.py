@@ -42,6 +42,7 @@ MAP_FLAGS = {
     "filled": "no usable point: value filled from neighbours in torque-loss space",
     "clamped_nonnegative": "a loss below zero was raised to zero",
     "efficiency_nonpositive": "loss >= input torque: efficiency <= 0 at this cell",
+    "implausible_point": "the point's efficiency was outside (0, 1] or its loss not finite: not used, filled",
 }
 
 
@@ -215,18 +216,24 @@ def build_maps(points: pd.DataFrame, *, campaign: str | None = None,
 
     loss, lower, upper, u95 = (grid(c) for c in ("torque_loss_nm", "torque_loss_lower_nm",
                                                   "torque_loss_upper_nm", "torque_loss_u95_nm"))
-    valid = np.isfinite(loss)
+    eff_pt = grid("efficiency")
+    # a point enters its cell only when plausible (docs/reduction.md): finite loss, 0 < eta <= 1
+    present = np.zeros(shape, dtype=bool)
+    present[idx] = True
+    implausible = present & ~(np.isfinite(loss) & (eff_pt > 0.0) & (eff_pt <= 1.0))
+    valid = present & ~implausible
+    loss = np.where(valid, loss, np.nan)
     lower = np.where(np.isfinite(lower), lower, loss)
     upper = np.where(np.isfinite(upper), upper, loss)
     u95 = np.where(np.isfinite(u95), u95, 0.0)
     lower, upper = np.minimum(lower, upper), np.maximum(lower, upper)  # order by value
     lower, upper = np.minimum(lower, loss), np.maximum(upper, loss)
-    eff = np.where(valid, grid("efficiency"), np.nan)
+    eff = np.where(valid, eff_pt, np.nan)
     n_rep = np.where(valid, np.nan_to_num(grid("n_repeats", 0.0)), 0.0).astype(np.int64)
     flags = np.full(shape, "", dtype=object)
     flags[idx] = points["flags"].fillna("").astype(str).to_numpy()
     if not valid.any():
-        raise InputError(source, "no point has a torque loss value")
+        raise InputError(source, "no point has a torque loss value that is plausible (finite, with efficiency in (0, 1])")
     torques = axes[2]
     if settings.torque_axis == "cvt_input":
         t_in = np.where(valid, grid("cvt_input_torque_nm"), np.nan)
@@ -235,7 +242,7 @@ def build_maps(points: pd.DataFrame, *, campaign: str | None = None,
     loss, lower, upper, u95 = _fill_holes([loss, lower, upper, u95], valid, axes)
     neg = loss < 0
     loss, lower, upper = (np.maximum(a, 0.0) for a in (loss, lower, upper))
-    added = {"filled": ~valid, "clamped_nonnegative": neg,
+    added = {"filled": ~valid, "implausible_point": implausible, "clamped_nonnegative": neg,
              "efficiency_nonpositive": loss >= torques[None, None, :]}
     flags = _merge_flags(flags, added)
     return MapSet(campaign=campaign, speeds_rpm=axes[0], ratios=axes[1], torques_nm=torques,

@@ -21,9 +21,11 @@ import numpy as np
 import pandas as pd
 
 from benchkit import __version__
-from benchkit.io.atomic import atomic_write_json, atomic_write_parquet
+from benchkit.io.atomic import json_bytes, output_error, parquet_bytes
 from benchkit.io.campaign_meta import CampaignMeta, read_campaign_meta
+from benchkit.io.containment import safe_output_name
 from benchkit.io.errors import InputError
+from benchkit.io.fileset import commit
 from benchkit.io.run_index import read_run_index
 from benchkit.reduce.equipment import (
     ExpCurve,
@@ -37,8 +39,10 @@ from benchkit.reduce.points import (
     POINT_KEYS,
     cvt_run_losses,
     flag_outliers,
+    point_id,
     point_table,
 )
+from benchkit.reduce.plausibility import channel_limits, cvt_problems
 from benchkit.reduce.runs import SUMMARY_FIELDS, RunJob, summarise_run
 from benchkit.reduce.schema import (
     POINT_COLUMN_NAMES,
@@ -56,11 +60,13 @@ class ReduceSettings:
     outlier_k: float = 6.0  # pooled standard deviations from the point median that flag a repeat
     workers: int = 0  # 0: one per core; 1: in-process
     progress: bool = False  # a progress bar on stderr
+    #: largest share of listed runs that may be excluded before the outputs are refused (not replaced)
+    max_excluded_share: float = 0.5
 
     def hashed(self) -> dict:
         d = asdict(self)
-        d.pop("workers")
-        d.pop("progress")
+        for k in ("workers", "progress", "max_excluded_share"):
+            d.pop(k)
         return d
 
     def sha256(self) -> str:
@@ -182,13 +188,47 @@ def _coverage(points: pd.DataFrame) -> dict:
             "grid_points": len(r) * len(s) * len(t), "present": len(have), "missing": missing}
 
 
+def _exclude(runs: pd.DataFrame, files: pd.Series, reasons: pd.Series, flag: str | None = None) -> None:
+    """Mark the runs named in ``files`` whose reason is non-empty as excluded (in place)."""
+    why = dict(zip(files, reasons))
+    hit = runs["file"].map(lambda f: bool(why.get(f, ""))).to_numpy(dtype=bool)
+    if not hit.any():
+        return
+    runs.loc[hit, "status"] = "excluded"
+    runs.loc[hit, "reason"] = runs.loc[hit, "file"].map(why)
+    if flag:
+        runs.loc[hit, "flags"] = (runs.loc[hit, "flags"].fillna("") + "," + flag).str.strip(",")
+
+
+def _flag_points(points: pd.DataFrame, runs: pd.DataFrame, flag: str) -> None:
+    """Add ``flag`` to the points of ``runs`` (in place)."""
+    ids = {point_id(*k) for k in runs[POINT_KEYS].itertuples(index=False)}
+    hit = points["point_id"].isin(ids)
+    points.loc[hit, "flags"] = (points.loc[hit, "flags"] + "," + flag).str.strip(",")
+
+
+def _finite_or_nan(df: pd.DataFrame) -> pd.DataFrame:
+    """±inf in float columns (only an excluded run's results can hold one) as NaN: not a value."""
+    for c in df.columns:
+        if pd.api.types.is_float_dtype(df[c]):
+            df[c] = df[c].where(np.isfinite(df[c]) | df[c].isna(), np.nan)
+    return df
+
+
 def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSettings = ReduceSettings()) -> CampaignResult:
-    """Reduce one campaign folder; bad input is reported in the result, never raised."""
+    """Reduce one campaign folder; bad input is reported in the result, never raised.
+
+    Nothing is written (the previous outputs stay) when the campaign cannot be reduced, when no
+    point is left or when more than ``settings.max_excluded_share`` of the listed runs are
+    excluded; otherwise the three outputs are committed as one set (:mod:`benchkit.io.fileset`).
+    """
     folder = Path(folder)
     res = CampaignResult(campaign=folder.name, folder=str(folder))
     try:
         meta = read_campaign_meta(folder)
         res.campaign = meta.campaign
+        out_name = safe_output_name(meta.campaign, folder / "campaign.json")
+        limits = tuple(channel_limits(meta, folder / "campaign.json").items())
         index = read_run_index(folder)
     except InputError as exc:
         res.error = str(exc)
@@ -198,14 +238,14 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     refused = [{"file": r["file"], "reason": r["reason"]} for r in index.refused.to_dict("records")] + dup_refused
     listed = set(index.rows["file"])
     runs_dir = folder / "runs"
-    if runs_dir.is_dir():
+    if runs_dir.is_dir() and runs_dir.resolve().parent == folder.resolve():
         unlisted = sorted(str(p.relative_to(folder)) for p in runs_dir.rglob("*") if p.is_file()
                           and not p.name.startswith(".") and str(p.relative_to(folder)) not in listed)
         if unlisted:
             res.warnings.append(f"{len(unlisted)} file(s) under runs/ are not listed in runs.csv and were not read: "
                                 + ", ".join(unlisted[:5]) + (" ..." if len(unlisted) > 5 else ""))
     jobs = [RunJob(str(folder), f, k, meta.sample_rate_hz, meta.run_duration_s, meta.oil_temp_setpoint_c,
-                   meta.oil_temp_tolerance_c, settings.steady) for f, k in zip(rows["file"], rows["kind"])]
+                   meta.oil_temp_tolerance_c, settings.steady, limits) for f, k in zip(rows["file"], rows["kind"])]
     summ = _summaries(jobs, settings.workers, settings.progress, meta.campaign)
     runs = rows.reset_index(drop=True).rename(columns={"ratio": "ratio_nominal", "input_speed_rpm": "input_speed_set_rpm",
                                                        "input_torque_nm": "input_torque_set_nm",
@@ -222,23 +262,31 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
         res.error = str(exc)
         return res
     res.output_equipment_source = out.source
-    cvt = cvt_run_losses(runs[used & (runs["kind"] == "cvt")], meta.final_drive_ratio, inp, out)
+    with np.errstate(all="ignore"):
+        cvt_all = cvt_run_losses(runs[used & (runs["kind"] == "cvt")], meta.final_drive_ratio, inp, out)
+    bad = cvt_problems(cvt_all, meta.final_drive_ratio, meta.sensors)
+    _exclude(runs, cvt_all["file"], bad)
+    cvt = cvt_all[bad == ""].copy()
     cvt["outlier"] = flag_outliers(cvt, settings.outlier_k) if len(cvt) else []
+    _exclude(runs, cvt["file"], pd.Series(np.where(cvt["outlier"], _outlier_reasons(cvt), ""), index=cvt.index),
+             flag="outlier_repeat")
+    stats = cvt[~cvt["outlier"].astype(bool)]
     planned = runs[runs["kind"] == "cvt"].groupby(["ratio_nominal", "input_speed_set_rpm", "input_torque_set_nm"]).size()
     expected = int(planned.mode().iloc[0]) if len(planned) else 0
-    points = point_table(cvt, meta.campaign, expected, inp, meta.sensors, meta.final_drive_ratio) if len(cvt) else \
+    points = point_table(stats, meta.campaign, expected, inp, meta.sensors, meta.final_drive_ratio) if len(stats) else \
         pd.DataFrame(columns=POINT_COLUMN_NAMES)
     points = points[POINT_COLUMN_NAMES]
-    # run table: add Eq. 39-42 columns to the cvt runs, outlier flags, excluded runs with reasons
-    runs = runs.merge(cvt[["file", "ratio_measured", "torque_loss_nm", "torque_loss_lower_nm", "torque_loss_upper_nm",
-                           "efficiency", "outlier"]], on="file", how="left")
-    out_flag = runs["outlier"].eq(True)
-    runs.loc[out_flag, "flags"] = (runs.loc[out_flag, "flags"].fillna("") + ",outlier_repeat").str.strip(",")
+    if len(points):
+        _flag_points(points, cvt[cvt["outlier"].astype(bool)], "outlier_repeat")
+        _flag_points(points, cvt_all[bad != ""], "implausible_repeat")
+    # run table: Eq. 39-42 columns of every cvt run that got that far (implausible ones show why)
+    runs = runs.merge(cvt_all[["file", "ratio_measured", "torque_loss_nm", "torque_loss_lower_nm",
+                               "torque_loss_upper_nm", "efficiency"]], on="file", how="left")
     runs["campaign"] = meta.campaign
     refused_df = pd.DataFrame([{"campaign": meta.campaign, "file": r["file"], "status": "excluded",
                                 "reason": r["reason"], "kind": ""} for r in refused])
     runs = pd.concat([runs, refused_df], ignore_index=True) if len(refused_df) else runs
-    runs = runs.reindex(columns=RUN_COLUMN_NAMES)
+    runs = _finite_or_nan(runs.reindex(columns=RUN_COLUMN_NAMES))
     for c in ("n_samples", "repeat"):
         runs[c] = runs[c].astype("Int64")
     for c in ("flags", "reason", "sha256", "kind"):
@@ -251,23 +299,82 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     res.flag_counts = {f: int(points["flags"].str.split(",").apply(lambda x, f=f: f in x).sum())
                        for f in sorted({f for s in points["flags"] for f in s.split(",") if f})}
     res.raw_sha256 = _raw_hash(folder, runs[runs["sha256"] != ""])
-    out_dir = Path(out_root) / meta.campaign
-    points_path = atomic_write_parquet(out_dir / "points.parquet", points)
-    runs_path = atomic_write_parquet(out_dir / "runs.parquet", runs)
-    atomic_write_json(out_dir / "reduction.json", {
+    out_dir = Path(out_root) / out_name
+    refusal = _refusal(res, settings.max_excluded_share, out_dir)
+    if refusal:
+        res.error = refusal
+        return res
+    header = {
         "campaign": meta.campaign, "transmission": meta.transmission, "benchkit_version": __version__,
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "points_schema_version": POINTS_SCHEMA_VERSION, "raw_folder": str(folder), "raw_sha256": res.raw_sha256,
         "settings": settings.hashed(), "settings_sha256": settings.sha256(), "final_drive_ratio": meta.final_drive_ratio,
         "oil_temp_setpoint_c": meta.oil_temp_setpoint_c, "oil_temp_tolerance_c": meta.oil_temp_tolerance_c,
         "output_equipment": out.to_dict(), "input_equipment": inp.to_dict(),
-        "points_sha256": hashlib.sha256(points_path.read_bytes()).hexdigest(),
-        "runs_sha256": hashlib.sha256(runs_path.read_bytes()).hexdigest(),
-        "summary": {k: v for k, v in res.to_dict().items() if k not in ("excluded",)},
-        "excluded": res.excluded,
-    })
+    }
+
+    def manifest(h: dict[str, str]) -> bytes:
+        return json_bytes({**header, "points_sha256": h["points.parquet"], "runs_sha256": h["runs.parquet"],
+                           "summary": {k: v for k, v in res.to_dict().items() if k not in ("excluded",)},
+                           "excluded": res.excluded})
+
+    try:
+        commit(out_dir, {"points.parquet": parquet_bytes(points), "runs.parquet": parquet_bytes(runs)},
+               "reduction.json", manifest)
+    except OSError as exc:
+        res.error = output_error(out_dir, exc) + "; the previous outputs, if any, are kept (or completed by the next run)"
+        return res
     res.out_dir = str(out_dir)
     return res
+
+
+def _outlier_reasons(cvt: pd.DataFrame) -> np.ndarray:
+    med = cvt.groupby(POINT_KEYS)["torque_loss_nm"].transform("median").to_numpy()
+    loss = cvt["torque_loss_nm"].to_numpy()
+    return np.array([f"outlier repeat: torque loss {a:.3f} N·m against the point's median {m:.3f} N·m (more than "
+                     "the outlier limit): excluded from the statistics" for a, m in zip(loss, med)], dtype=object)
+
+
+def _refusal(res: CampaignResult, max_share: float, out_dir: Path) -> str | None:
+    """Why the outputs must not be written (the previous ones are kept), or None."""
+    kept = "nothing written" + (f"; the previous outputs in {out_dir} are kept" if (out_dir / "reduction.json").is_file()
+                                else "")
+    reasons = pd.Series([e["reason"] for e in res.excluded], dtype=object)
+    common = ""
+    if len(reasons):
+        top = reasons.str.replace(r"[-+]?\d[\d.,e+-]*", "#", regex=True).value_counts()
+        first = reasons[reasons.str.replace(r"[-+]?\d[\d.,e+-]*", "#", regex=True) == top.index[0]].iloc[0]
+        common = f" (most common reason, {int(top.iloc[0])} run(s): {first})"
+    if res.n_runs_listed == 0:
+        return f"runs.csv lists no runs: {kept}"
+    if res.n_points == 0:
+        return f"no usable test point: {res.n_excluded} of {res.n_runs_listed} runs excluded{common}: {kept}"
+    share = res.n_excluded / res.n_runs_listed
+    if share > max_share:
+        return (f"{res.n_excluded} of {res.n_runs_listed} runs excluded ({share:.0%}, more than the "
+                f"{max_share:.0%} allowed){common}: {kept}")
+    return None
+def duplicate_ids(folders: list[Path]) -> dict[Path, str]:
+    """Folders whose campaign id another folder also has: ``{folder: error}`` naming both.
+
+    Two folders with one id would write the same outputs; neither is reduced. A folder whose
+    ``campaign.json`` cannot be read is left to :func:`reduce_campaign` to report.
+    """
+    ids: dict[str, list[Path]] = {}
+    for f in folders:
+        try:
+            ids.setdefault(read_campaign_meta(f).campaign, []).append(f)
+        except InputError:
+            continue
+    errors = {}
+    for cid, fs in ids.items():
+        if len(fs) > 1:
+            for f in fs:
+                others = ", ".join(str(o) for o in fs if o != f)
+                errors[f] = (f"{f / 'campaign.json'}: campaign id {cid!r} is also the id of {others}: two folders with "
+                             "one id would write the same outputs; give each its own 'campaign' in campaign.json "
+                             "(neither was reduced)")
+    return errors
 
 
 def reduce_tree(root: str | Path, out_root: str | Path, settings: ReduceSettings = ReduceSettings()) -> list[CampaignResult]:
@@ -275,4 +382,10 @@ def reduce_tree(root: str | Path, out_root: str | Path, settings: ReduceSettings
     root = Path(root)
     if not root.is_dir():
         return [CampaignResult(campaign=root.name, folder=str(root), error=f"{root}: not a folder")]
-    return [reduce_campaign(f, out_root, settings) for f in find_campaigns(root)]
+    folders = find_campaigns(root)
+    if not folders:
+        return [CampaignResult(campaign=root.name, folder=str(root),
+                               error=f"{root}: no campaign folder (one with campaign.json and runs.csv) here")]
+    dup = duplicate_ids(folders)
+    return [CampaignResult(campaign=f.name, folder=str(f), error=dup[f]) if f in dup
+            else reduce_campaign(f, out_root, settings) for f in folders]

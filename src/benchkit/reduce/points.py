@@ -23,6 +23,11 @@ POINT_KEYS = ["ratio_nominal", "input_speed_set_rpm", "input_torque_set_nm"]
 COVERAGE_K = 2.0
 
 
+def point_id(ratio: float, speed_rpm: float, torque_nm: float) -> str:
+    """Stable id of a test point, e.g. ``r0.700_n2000_t120``."""
+    return f"r{ratio:.3f}_n{speed_rpm:.0f}_t{torque_nm:03.0f}"
+
+
 def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: OutputEquipmentLoss) -> pd.DataFrame:
     """Add Eq. 39-42 columns to used ``cvt`` runs (window means in ``runs``)."""
     r = runs.copy()
@@ -100,7 +105,7 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
     n = g.size().to_numpy()
     p = mean.index.to_frame(index=False)
     p.insert(0, "campaign", campaign)
-    p.insert(1, "point_id", [f"r{r:.3f}_n{s:.0f}_t{t:03.0f}" for r, s, t in mean.index])
+    p.insert(1, "point_id", [point_id(r, s, t) for r, s, t in mean.index])
     p["n_repeats"] = n
     p["n_repeats_expected"] = expected_repeats
     for c in ("ratio_measured", "input_speed_rpm", "output_speed_rpm", "input_torque_nm", "output_torque_nm",
@@ -146,15 +151,13 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
     p["efficiency_u95"] = COVERAGE_K * u_eff_c
     flags = []
     run_flags = g["flags"].agg(lambda s: set(",".join(s).split(",")) - {""})
-    anyof = {c: g[c].any().to_numpy() for c in ("input_equipment_extrapolated", "output_equipment_extrapolated", "outlier")}
+    anyof = {c: g[c].any().to_numpy() for c in ("input_equipment_extrapolated", "output_equipment_extrapolated")}
     for k in range(len(p)):
         f = []
         if n[k] < expected_repeats:
             f.append("missing_repeat")
         if n[k] == 1:
             f.append("single_repeat")
-        if anyof["outlier"][k]:
-            f.append("outlier_repeat")
         rf = run_flags.iloc[k]
         if "oil_out_of_tolerance" in rf:
             f.append("oil_out_of_tolerance")

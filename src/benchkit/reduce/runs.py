@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchkit.io.containment import resolve_inside
 from benchkit.io.errors import InputError
 from benchkit.io.run_log import CHANNELS_BY_KIND, read_table, validate_table
 from benchkit.reduce.steady import SteadyRule, settle_index, steadiness_problem
@@ -27,6 +28,8 @@ class RunJob:
     oil_setpoint_c: float
     oil_tolerance_c: float
     rule: SteadyRule
+    #: largest plausible |sample| per channel (``plausibility.channel_limits``); empty: no check
+    limits: tuple = ()
 
 
 #: fields of a run summary, in the order :func:`summarise_run` returns them
@@ -38,11 +41,12 @@ SUMMARY_FIELDS = ("file", "status", "reason", "flags", "sha256", "n_samples", "d
 def summarise_run(job: RunJob) -> tuple:
     """Summarise one run as a tuple of :data:`SUMMARY_FIELDS` (tuples keep a 75,000-run
     campaign's summaries small). Never raises for bad input: status ``excluded`` and why."""
-    path = Path(job.folder) / job.file
     row: dict = {"file": job.file, "status": "used", "reason": "", "flags": "", "sha256": ""}
     try:
+        path = resolve_inside(job.folder, job.file, "runs.csv")  # before a byte is read
         table, row["sha256"] = read_table(path)
         log = validate_table(path, table, job.kind, job.sample_rate_hz, job.duration_s)
+        _check_magnitudes(path, log.channels, dict(job.limits))
         row.update(_window_stats(log.channels, job, log.flags))
         row["n_samples"] = log.n_samples
         row["duration_s"] = log.duration_s
@@ -50,6 +54,20 @@ def summarise_run(job: RunJob) -> tuple:
         row["status"] = "excluded"
         row["reason"] = exc.reason
     return tuple(row.get(k, np.nan) for k in SUMMARY_FIELDS)
+
+
+def _check_magnitudes(path: Path, ch: dict[str, np.ndarray], limits: dict[str, float]) -> None:
+    """Every sample within its channel's plausible magnitude, before anything is averaged."""
+    for name, limit in limits.items():
+        if name not in ch:
+            continue
+        a = ch[name]
+        bad = ~(np.abs(a) <= limit)
+        if bad.any():
+            k = int(np.argmax(bad))
+            unit = {"_nm": "N·m", "rpm": "r/min", "_c": "°C"}.get(name[-3:], "")
+            raise InputError(path, f"implausible: {name} = {a[k]:.4g} {unit} at t = {ch['time_s'][k]:g} s is beyond the "
+                                   f"rig's declared range ±{limit:g} {unit} ({int(bad.sum())} sample(s))", channel=name)
 
 
 def _window_stats(ch: dict[str, np.ndarray], job: RunJob, flags: list[str]) -> dict:
