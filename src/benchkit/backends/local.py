@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -49,7 +50,10 @@ class ProcessBackend(Backend):
         if self._pool is None:
             fork = sys.platform.startswith("linux") and sys.version_info < (3, 12)
             ctx = mp.get_context("fork" if fork else ("forkserver" if sys.platform != "win32" else "spawn"))
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+            from benchkit.io.lifeline import worker_init
+
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=worker_init,
+                                             initargs=(os.getpid(),))  # workers die with this process
         return self._pool
 
     def imap_unordered(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[TaskOutcome]:

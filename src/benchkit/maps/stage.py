@@ -8,6 +8,7 @@ from pathlib import Path
 
 from benchkit import __version__
 from benchkit.io.errors import InputError
+from benchkit.io.fileset import settle
 from benchkit.maps.artefact import (
     ARTEFACT_SCHEMA_VERSION,
     MAP_COLUMN_NAMES,
@@ -88,11 +89,17 @@ def build_campaign(processed_root: str | Path, campaign: str, *, raw_root: str |
     """
     folder = Path(processed_root) / campaign
     points_path = folder / POINTS_FILE
+    try:
+        settle(folder, REDUCTION_FILE)  # finish (or discard) an interrupted reduce commit first
+    except OSError as exc:
+        raise InputError(folder, f"an interrupted reduction could not be completed ({exc.strerror}); run "
+                                 "`benchkit reduce` again") from None
     reduction = read_reduction(folder / REDUCTION_FILE)
-    expected = reduction.get("points_sha256")
-    if expected and points_path.is_file() and hashlib.sha256(points_path.read_bytes()).hexdigest() != expected:
-        raise InputError(points_path, "does not match the points_sha256 of reduction.json: an interrupted or "
-                                      "foreign reduction; run `benchkit reduce` again")
+    for name, key in ((POINTS_FILE, "points_sha256"), ("runs.parquet", "runs_sha256")):
+        expected, path = reduction.get(key), folder / name
+        if expected and path.is_file() and hashlib.sha256(path.read_bytes()).hexdigest() != expected:
+            raise InputError(path, f"does not match the {key} of reduction.json: an interrupted or "
+                                   "foreign reduction; run `benchkit reduce` again")
     maps = build_maps(read_points(points_path), campaign=campaign, settings=settings,
                       source=str(points_path))
     raw_tree = None

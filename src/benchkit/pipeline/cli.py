@@ -35,12 +35,14 @@ def pipeline_cmd(
     """Reduce, map and forecast everything that changed (exit 0 ok, 1 something failed, 3 locked)."""
     from benchkit.pipeline.lock import LockedError, pipeline_lock
     from benchkit.pipeline.run import run_pipeline
+    from benchkit.reduce.campaign import ReduceSettings
 
     conds = tuple(tuple(c.split(":", 1)) if ":" in c else (c, "driver") for c in conditions.split(",") if c)
     try:
         with pipeline_lock(processed, wait=wait):
             with open_backend(backend, workers, scheduler) as be:
-                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be, sweeps=sweeps)
+                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be, sweeps=sweeps,
+                                 settings=ReduceSettings(workers=workers))  # --workers reaches the reduce step
     except LockedError as exc:
         err(f"error: {exc}")
         raise typer.Exit(LOCKED)

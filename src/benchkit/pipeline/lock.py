@@ -1,7 +1,9 @@
 """One pipeline run at a time per processed root: an advisory ``flock`` on a lock file.
 
 The kernel drops the lock when the holder dies (even on SIGKILL), so a killed run never leaves
-a stale lock behind.
+a stale lock behind. A forked worker would inherit the descriptor and keep the lock after its
+parent died; the descriptor is registered with :mod:`benchkit.io.lifeline`, whose pool
+initializer closes it in every worker (and makes the workers die with their parent).
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ import fcntl
 import os
 from contextlib import contextmanager
 from pathlib import Path
+
+from benchkit.io.lifeline import register_inherited_fd, unregister_inherited_fd
 
 
 class LockedError(RuntimeError):
@@ -20,7 +24,8 @@ class LockedError(RuntimeError):
 def pipeline_lock(processed: str | Path, wait: bool = False):
     path = Path(processed) / ".pipeline.lock"
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    register_inherited_fd(fd)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
@@ -32,4 +37,5 @@ def pipeline_lock(processed: str | Path, wait: bool = False):
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         yield path
     finally:
+        unregister_inherited_fd(fd)
         os.close(fd)  # closing releases the lock

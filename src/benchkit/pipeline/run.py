@@ -24,7 +24,8 @@ from benchkit.backends.base import Backend
 from benchkit.io.atomic import atomic_write_json
 from benchkit.io.errors import InputError
 from benchkit.maps.inputs import raw_tree_sha256
-from benchkit.reduce.campaign import ReduceSettings, find_campaigns, reduce_campaign
+from benchkit.io.fileset import read_consistent
+from benchkit.reduce.campaign import REDUCTION_SET, ReduceSettings, duplicate_ids, find_campaigns, reduce_campaign
 
 STATE_FILE = "pipeline/state.json"
 DEFAULT_CONDITIONS = (("nedc", "driver"), ("hwfet", "driver"), ("const90", "cruise"))
@@ -68,18 +69,8 @@ def _read_state(processed: Path) -> dict:
 
 
 def _outputs_intact(out_dir: Path) -> bool:
-    red = out_dir / "reduction.json"
-    if not red.is_file():
-        return False
-    try:
-        meta = json.loads(red.read_text())
-    except ValueError:
-        return False
-    for name, key in (("points.parquet", "points_sha256"), ("runs.parquet", "runs_sha256")):
-        p = out_dir / name
-        if not p.is_file() or hashlib.sha256(p.read_bytes()).hexdigest() != meta.get(key):
-            return False
-    return True
+    """The reduction's set is complete and consistent (an interrupted commit is settled first)."""
+    return read_consistent(out_dir, "reduction.json", REDUCTION_SET) is not None
 
 
 def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_CONDITIONS,
@@ -102,7 +93,11 @@ def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_C
     if not folders:
         summ.errors.append(f"{raw}: no campaign folders")
     campaigns = []
+    dup = duplicate_ids(folders)
     for folder in folders:
+        if folder in dup:
+            summ.errors.append(f"reduce {folder.name}: {dup[folder]}")
+            continue
         digest = raw_tree_sha256(folder) + ":" + key_settings
         prev = state.get(str(folder), {})
         if prev.get("inputs") == digest and _outputs_intact(processed / prev.get("campaign", folder.name)):

@@ -26,6 +26,7 @@ from benchkit.io.campaign_meta import CampaignMeta, read_campaign_meta
 from benchkit.io.containment import safe_output_name
 from benchkit.io.errors import InputError
 from benchkit.io.fileset import commit
+from benchkit.io.lifeline import worker_init
 from benchkit.io.run_index import read_run_index
 from benchkit.reduce.equipment import (
     ExpCurve,
@@ -50,6 +51,10 @@ from benchkit.reduce.schema import (
     RUN_COLUMN_NAMES,
 )
 from benchkit.reduce.steady import SteadyRule
+
+
+#: the files of one reduction and the reduction.json key holding each one's sha256
+REDUCTION_SET = {"points.parquet": "points_sha256", "runs.parquet": "runs_sha256"}
 
 
 @dataclass(frozen=True)
@@ -108,7 +113,8 @@ def _executor(workers: int, n_jobs: int) -> Executor | None:
     w = workers or os.cpu_count() or 1
     if w <= 1 or n_jobs < 64:  # small campaigns: process start-up costs more than it saves
         return None
-    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("fork" if sys.platform != "win32" else "spawn"))
+    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("fork" if sys.platform != "win32" else "spawn"),
+                               initializer=worker_init, initargs=(os.getpid(),))  # workers die with this process
 
 
 def _summaries(jobs: list[RunJob], workers: int, progress: bool = False, label: str = "") -> pd.DataFrame:
