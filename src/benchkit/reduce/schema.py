@@ -66,7 +66,8 @@ POINT_COLUMNS: list[tuple[str, str, str]] = [
 #: Flags a point can carry (see docs/reduction.md).
 POINT_FLAGS = {
     "missing_repeat": "fewer usable repeats than the campaign plans",
-    "outlier_repeat": "one repeat's loss is far from the others (kept, flagged)",
+    "outlier_repeat": "a repeat's loss was far from the others: excluded from the statistics",
+    "implausible_repeat": "a repeat failed the plausibility checks (docs/reduction.md): excluded from the statistics",
     "oil_out_of_tolerance": "an oil sample in a steady window left setpoint +- tolerance",
     "transient": "a run needed more than the settling allowance to become steady",
     "input_equipment_extrapolated": "input speed outside the measured input-equipment speeds",
