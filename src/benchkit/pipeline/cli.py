@@ -46,6 +46,12 @@ def pipeline_cmd(
     except LockedError as exc:
         err(f"error: {exc}")
         raise typer.Exit(LOCKED)
+    except OSError as exc:  # a read-only or full output folder: a message, never a traceback
+        from benchkit.io.atomic import output_error
+
+        err(f"error: {output_error(processed, exc)}; what was committed before stays readable, the next run "
+            "redoes the rest")
+        raise typer.Exit(FAILED)
     if s.did_nothing and not s.errors:
         err(f"nothing changed: {len(s.skipped)} campaign(s) up to date, {len(s.forecasts_skipped)} forecast(s), "
             f"{len(s.diagnoses_skipped)} diagnosis(es) and {len(s.sweeps_skipped)} sweep(s) current ({s.seconds:.1f} s)")

@@ -61,6 +61,9 @@ class Range(BaseModel):
 
 Values = Union[list[Union[float, str]], Range]
 
+#: the most variants a sweep may have; a larger design is refused before anything is allocated
+MAX_VARIANTS = 1_000_000
+
 
 class BaseSection(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -158,7 +161,27 @@ class SweepSpec(BaseModel):
                     raise ValueError(f"{name} takes names (strings)")
         if "map_bound" in self.parameters and "loss_blend" in self.parameters:
             raise ValueError("sweep map_bound or loss_blend, not both (both set the CVT loss map)")
+        n = self.n_variants
+        if n > MAX_VARIANTS:
+            how = (" x ".join(f"{k} {self._count(v)}" for k, v in self.parameters.items())
+                   if self.design.kind == "grid" else f"lhs samples {self.design.samples}")
+            raise ValueError(f"the design has {n:,} variants ({how}), more than the {MAX_VARIANTS:,} a sweep may have: "
+                             "use fewer values, or design kind 'lhs' with fewer samples")
         return self
+
+    @staticmethod
+    def _count(vals) -> int:
+        return int(vals.num or 1) if isinstance(vals, Range) else len(vals)
+
+    @property
+    def n_variants(self) -> int:
+        """Variants the design makes (counted, not built)."""
+        if self.design.kind == "lhs":
+            return int(self.design.samples or 0)
+        n = 1
+        for v in self.parameters.values():
+            n *= self._count(v)
+        return n
 
     @property
     def folder(self) -> Path:
