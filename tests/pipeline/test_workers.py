@@ -81,3 +81,28 @@ def test_workers_option_reaches_the_reduce_step(big_raw, tmp_path, monkeypatch):
                                  "--conditions", COND, "--backend", "inprocess", "--workers", "1", "--json"])
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["reduced"] == ["paper-sample"]
+
+
+def test_a_changed_run_file_under_a_hidden_name_is_seen(small_master, tmp_path):
+    raw = tmp_path / "raw"
+    shutil.copytree(small_master, raw / "small")
+    src, hidden = "runs/cvt_r1.050_n2000_t160_rep2.csv", "runs/.rep2.csv"
+    (raw / "small" / src).rename(raw / "small" / hidden)
+    idx = (raw / "small" / "runs.csv").read_text().replace(src, hidden)
+    (raw / "small" / "runs.csv").write_text(idx)
+
+    def run():
+        r = CliRunner().invoke(app, ["pipeline", "--raw", str(raw), "--processed", str(tmp_path / "p"),
+                                     "--conditions", COND, "--backend", "inprocess", "--json"])
+        assert r.exit_code == 0, r.output
+        return json.loads(r.stdout)
+
+    assert run()["reduced"] == ["small"]
+    assert run()["skipped"] == ["small"]
+    f = raw / "small" / hidden
+    lines = f.read_text().splitlines()
+    cells = lines[150].split(",")
+    cells[2] = f"{float(cells[2]) + 5.0:.4f}"  # one input-torque sample 5 N·m higher
+    lines[150] = ",".join(cells)
+    f.write_text("\n".join(lines) + "\n")
+    assert run()["reduced"] == ["small"]  # the file it read changed: not "nothing changed"

@@ -64,7 +64,7 @@ def read_table(path: Path) -> tuple[pa.Table, str]:
     buf = pa.BufferReader(data)
     try:
         if suffix == ".parquet":
-            return pq.read_table(buf), digest
+            return pq.read_table(buf, page_checksum_verification=True), digest
         if suffix in (".csv", ".txt"):
             return pacsv.read_csv(buf, read_options=_CSV_READ, parse_options=_CSV_PARSE), digest
     except (pa.ArrowException, OSError, UnicodeDecodeError) as exc:

@@ -29,7 +29,7 @@ def read_parquet(path: str | Path, if_missing: str = "no such file") -> pd.DataF
     if not path.is_file():
         raise InputError(path, if_missing)
     try:
-        return pq.read_table(path).to_pandas()
+        return pq.read_table(path, page_checksum_verification=True).to_pandas()  # CRCs benchkit writes
     except Exception as exc:  # pyarrow raises several types for a broken file
         raise InputError(path, f"not a readable Parquet file ({exc})") from None
 

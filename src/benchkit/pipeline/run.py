@@ -73,6 +73,30 @@ def _outputs_intact(out_dir: Path) -> bool:
     return read_consistent(out_dir, "reduction.json", REDUCTION_SET) is not None
 
 
+def _read_files_unchanged(folder: Path, out_dir: Path) -> bool:
+    """Every raw file the last reduction read still has the content hash it recorded.
+
+    The raw tree hash covers every file of the folder but hidden ones; a run file under a hidden
+    name (``runs/.x.csv``) is read all the same, so those are checked here one by one.
+    """
+    import pyarrow.parquet as pq
+
+    try:
+        runs = pq.read_table(out_dir / "runs.parquet", columns=["file", "sha256"]).to_pylist()
+    except Exception:  # noqa: BLE001 - unreadable: reduce again
+        return False
+    for r in runs:
+        f, sha = r["file"], r["sha256"]
+        if not sha or not any(part.startswith(".") for part in Path(f).parts):
+            continue
+        try:
+            if hashlib.sha256((folder / f).read_bytes()).hexdigest() != sha:
+                return False
+        except OSError:
+            return False
+    return True
+
+
 def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_CONDITIONS,
                  settings: ReduceSettings = ReduceSettings(), preset: str = "paper-car",
                  drums: str | Path | None = None, backend: Backend | None = None,
@@ -100,7 +124,8 @@ def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_C
             continue
         digest = raw_tree_sha256(folder) + ":" + key_settings
         prev = state.get(str(folder), {})
-        if prev.get("inputs") == digest and _outputs_intact(processed / prev.get("campaign", folder.name)):
+        out_dir = processed / prev.get("campaign", folder.name)
+        if prev.get("inputs") == digest and _outputs_intact(out_dir) and _read_files_unchanged(folder, out_dir):
             summ.skipped.append(prev["campaign"])
             campaigns.append(prev["campaign"])
             continue
