@@ -50,7 +50,7 @@ def _check_readable(p, allowed):
 
 
 def test_a_failing_write_or_rename_at_any_step_of_a_pipeline_run(small_master, tmp_path, monkeypatch):
-    import benchkit.pipeline.report as report
+    from benchkit.pipeline import report
 
     monkeypatch.setattr(report, "build_report", lambda processed: None)  # plots: slow, and atomic like the rest
     raw = tmp_path / "raw"

@@ -65,13 +65,13 @@ def test_sigkill_inside_reduce_kills_the_workers_and_the_next_run_proceeds(big_r
     while time.monotonic() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not any(_alive(w) for w in workers), "workers outlived the killed pipeline"
-    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)  # no --wait: lock is free
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, check=False)  # no --wait: lock is free
     assert done.returncode == 0, done.stderr
     assert (p / "paper-sample" / "reduction.json").is_file()
 
 
 def test_workers_option_reaches_the_reduce_step(big_raw, tmp_path, monkeypatch):
-    import benchkit.reduce.campaign as campaign
+    from benchkit.reduce import campaign
 
     def no_pool(*a, **kw):
         raise AssertionError("reduce started a process pool although --workers 1")

@@ -68,7 +68,7 @@ def test_campaign_id_cannot_leave_the_output_root(small_campaign, tmp_path, cid)
     work = tmp_path / "deep" / "er"
     work.mkdir(parents=True)
     out = work / "out"
-    code, obj, output = _reduce(small_campaign, out)
+    code, obj, _ = _reduce(small_campaign, out)
     assert code == 1 and "key 'campaign'" in obj["campaigns"][0]["error"]
     written = [p for p in tmp_path.rglob("*.parquet") if "raw" not in p.parts]
     assert written == []  # nothing written anywhere
@@ -83,7 +83,7 @@ def test_two_folders_with_one_campaign_id_name_both(small_master, tmp_path):
     meta["campaign"] = "other"
     (raw / "c" / "campaign.json").write_text(json.dumps(meta))
     out = tmp_path / "out"
-    code, obj, output = _reduce(raw, out)
+    code, obj, _ = _reduce(raw, out)
     assert code == 1
     by = {c["folder"].rsplit("/", 1)[-1]: c for c in obj["campaigns"]}
     for me, other in (("a", "b"), ("b", "a")):

@@ -58,7 +58,7 @@ def test_sign_flipped_point_is_excluded_and_never_mapped(small_campaign, tmp_pat
     for f in REPS:
         _edit(small_campaign / f, _flip)
     out = tmp_path / "out"
-    code, obj, output = _reduce(small_campaign, out)
+    code, _, output = _reduce(small_campaign, out)
     assert code == 0, output  # the rest is reduced; excluded runs are listed
     runs = _runs(out)
     for f in REPS:
@@ -141,7 +141,7 @@ def test_declared_torque_range_is_used(small_campaign, tmp_path):
     meta["torque_range_nm"] = {"input_torque_nm": 100.0}  # the 160 N·m points are beyond it
     (small_campaign / "campaign.json").write_text(json.dumps(meta))
     out = tmp_path / "out"
-    code, obj, _ = _reduce(small_campaign, out, "--max-excluded-share", "1")
+    code, _, _ = _reduce(small_campaign, out, "--max-excluded-share", "1")
     assert code == 0
     runs = _runs(out)
     beyond = runs[(runs["kind"] == "cvt") & (runs["input_torque_set_nm"] == 160.0)]

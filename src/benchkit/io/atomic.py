@@ -78,10 +78,9 @@ def parquet_bytes(table: pa.Table | Any) -> bytes:
     import pyarrow.compute as pc
 
     for name, col in zip(table.column_names, table.columns):
-        if pa.types.is_floating(col.type) and col.null_count < len(col):
-            if pc.any(pc.is_inf(col)).as_py():
-                k = int(np.flatnonzero(np.isinf(col.to_numpy(zero_copy_only=False)))[0])
-                raise ValueError(f"column {name!r} row {k + 1} is infinite: benchkit never writes a non-finite value")
+        if pa.types.is_floating(col.type) and col.null_count < len(col) and pc.any(pc.is_inf(col)).as_py():
+            k = int(np.flatnonzero(np.isinf(col.to_numpy(zero_copy_only=False)))[0])
+            raise ValueError(f"column {name!r} row {k + 1} is infinite: benchkit never writes a non-finite value")
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink, write_page_checksum=True)
     return sink.getvalue().to_pybytes()

@@ -17,8 +17,8 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from benchkit.io.atomic import _fsync_dir, atomic_write_bytes
 

@@ -9,8 +9,9 @@ typo, a unit slip or a placeholder (``1e308``), not an unusual rig or car.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from benchkit.io.errors import InputError
 

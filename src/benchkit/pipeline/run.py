@@ -23,9 +23,15 @@ from benchkit import __version__
 from benchkit.backends.base import Backend
 from benchkit.io.atomic import atomic_write_json
 from benchkit.io.errors import InputError
-from benchkit.maps.inputs import raw_tree_sha256
 from benchkit.io.fileset import read_consistent
-from benchkit.reduce.campaign import REDUCTION_SET, ReduceSettings, duplicate_ids, find_campaigns, reduce_campaign
+from benchkit.maps.inputs import raw_tree_sha256
+from benchkit.reduce.campaign import (
+    REDUCTION_SET,
+    ReduceSettings,
+    duplicate_ids,
+    find_campaigns,
+    reduce_campaign,
+)
 
 STATE_FILE = "pipeline/state.json"
 DEFAULT_CONDITIONS = (("nedc", "driver"), ("hwfet", "driver"), ("const90", "cruise"))

@@ -36,6 +36,7 @@ from benchkit.reduce.equipment import (
     no_input_equipment,
     paper_output_equipment,
 )
+from benchkit.reduce.plausibility import channel_limits, cvt_problems
 from benchkit.reduce.points import (
     POINT_KEYS,
     cvt_run_losses,
@@ -43,7 +44,6 @@ from benchkit.reduce.points import (
     point_id,
     point_table,
 )
-from benchkit.reduce.plausibility import channel_limits, cvt_problems
 from benchkit.reduce.runs import SUMMARY_FIELDS, RunJob, summarise_run
 from benchkit.reduce.schema import (
     POINT_COLUMN_NAMES,
@@ -51,7 +51,6 @@ from benchkit.reduce.schema import (
     RUN_COLUMN_NAMES,
 )
 from benchkit.reduce.steady import SteadyRule
-
 
 #: the files of one reduction and the reduction.json key holding each one's sha256
 REDUCTION_SET = {"points.parquet": "points_sha256", "runs.parquet": "runs_sha256"}
