@@ -1,8 +1,10 @@
 """Orchestrator of `benchkit reduce`: campaign folder in, points/runs tables and summary out.
 
-Pure functions do the work (``runs``, ``equipment``, ``points``); this module wires them,
-reads runs in parallel, and writes the outputs atomically, ``reduction.json`` last (it
-records the hashes of the tables it belongs to, so a reader can tell a complete reduction).
+Pure functions do the work (``runs``, ``plausibility``, ``equipment``, ``points``); this module
+wires them, reads runs in parallel, and commits the three outputs as one set
+(:mod:`benchkit.io.fileset`), ``reduction.json`` last (it records the hashes of the tables it
+belongs to). A reduction that would leave no point, or exclude more than the allowed share of
+the runs, writes nothing and keeps the previous outputs (``docs/reduction.md`` §7).
 """
 
 from __future__ import annotations
@@ -328,6 +330,9 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
                "reduction.json", manifest)
     except OSError as exc:
         res.error = output_error(out_dir, exc) + "; the previous outputs, if any, are kept (or completed by the next run)"
+        return res
+    except ValueError as exc:  # parquet_bytes refuses a non-finite value: a bug guard, never silent
+        res.error = f"nothing written: {exc}"
         return res
     res.out_dir = str(out_dir)
     return res
