@@ -49,3 +49,28 @@ def test_maps_build_into_a_read_only_folder(small_master, tmp_path, monkeypatch)
     _fail_writes(monkeypatch, errno.EROFS)
     r = CliRunner().invoke(app, ["maps", "build", str(out)])
     _clean_exit(r, "Read-only")
+
+
+def test_a_forecast_series_with_inf_is_not_written_and_is_an_error(small_master, tmp_path, monkeypatch):
+    import json
+
+    import numpy as np
+
+    import benchkit.sim.forecast as fc
+
+    real = fc.forecast
+
+    def broken(*a, **kw):
+        f = real(*a, **kw)
+        col = f.result.series.select_dtypes("number").columns[-1]
+        f.result.series[col] = np.inf
+        return f
+
+    monkeypatch.setattr(fc, "forecast", broken)
+    raw = tmp_path / "raw"
+    shutil.copytree(small_master, raw / "small")
+    r = CliRunner().invoke(app, ["pipeline", "--raw", str(raw), "--processed", str(tmp_path / "p"),
+                                 "--conditions", "eudc:driver", "--backend", "inprocess", "--json"])
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert any("infinite" in e for e in json.loads(r.stdout)["errors"])
+    assert not list((tmp_path / "p").glob("forecasts/**/series.parquet"))

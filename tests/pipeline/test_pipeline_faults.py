@@ -8,6 +8,8 @@ import json
 import os
 import shutil
 
+import pytest
+
 from benchkit.backends.local import InProcessBackend
 from benchkit.io.fileset import read_consistent
 from benchkit.maps.artefact import list_versions, maps_dir, read_artefact
@@ -49,6 +51,7 @@ def _check_readable(p, allowed):
             json.loads(f.read_text())
 
 
+@pytest.mark.slow  # about 40 s: two pipeline runs per write or rename
 def test_a_failing_write_or_rename_at_any_step_of_a_pipeline_run(small_master, tmp_path, monkeypatch):
     from benchkit.pipeline import report
 

@@ -45,6 +45,7 @@ def big_raw(paper_campaign, tmp_path):
     return root
 
 
+@pytest.mark.slow  # about 40 s: a pipeline over the 800-run sample campaign, killed, then run again
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc")
 def test_sigkill_inside_reduce_kills_the_workers_and_the_next_run_proceeds(big_raw, tmp_path):
     p = tmp_path / "p"

@@ -303,7 +303,11 @@ def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, s
             summ.errors.append(f"forecast {c} {cond} {mode}: {out.error}")
             continue
         f = out.result
-        atomic_write_parquet(folder / "series.parquet", f.result.series)
+        try:
+            atomic_write_parquet(folder / "series.parquet", f.result.series)
+        except ValueError as exc:  # a non-finite value in the series: not written, and said so
+            summ.errors.append(f"forecast {c} {cond} {mode}: {exc}")
+            continue
         atomic_write_json(folder / "forecast.json", {**f.summary(), "campaign": c, "map_version": art.version,
                                                      "map_content_sha256": art.manifest["content_sha256"],
                                                      "preset": preset})
