@@ -155,6 +155,9 @@ def reduce(
     max_excluded: float = typer.Option(5.0, "--max-excluded", min=0.0, max=100.0,
                                        help="Exit 1 when a campaign loses more than this share of its runs [%]."),
     no_maps: bool = typer.Option(False, "--no-maps", help="Do not build the map artefacts (`benchkit maps build`)."),
+    max_excluded_share: float = typer.Option(0.5, "--max-excluded-share", min=0.0, max=1.0,
+                                             help="Refuse (keep the previous outputs, exit 1) a campaign with more "
+                                                  "than this share of its runs excluded."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
 ) -> None:
     """Reduce bench logs to test points with bounds and uncertainty (Eq. 37-42), then build their maps."""
@@ -163,7 +166,7 @@ def reduce(
     from benchkit.reduce.verdict import exclusion_verdict
 
     require_path(raw)
-    settings = ReduceSettings(workers=workers, progress=sys.stderr.isatty())
+    settings = ReduceSettings(workers=workers, progress=sys.stderr.isatty(), max_excluded_share=max_excluded_share)
     results = reduce_tree(raw, out, settings)
     for r in results:
         _err(summary_text(r))

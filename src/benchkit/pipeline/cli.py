@@ -35,15 +35,23 @@ def pipeline_cmd(
     """Reduce, map and forecast everything that changed (exit 0 ok, 1 something failed, 3 locked)."""
     from benchkit.pipeline.lock import LockedError, pipeline_lock
     from benchkit.pipeline.run import run_pipeline
+    from benchkit.reduce.campaign import ReduceSettings
 
     conds = tuple(tuple(c.split(":", 1)) if ":" in c else (c, "driver") for c in conditions.split(",") if c)
     try:
         with pipeline_lock(processed, wait=wait):
             with open_backend(backend, workers, scheduler) as be:
-                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be, sweeps=sweeps)
+                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be, sweeps=sweeps,
+                                 settings=ReduceSettings(workers=workers))  # --workers reaches the reduce step
     except LockedError as exc:
         err(f"error: {exc}")
         raise typer.Exit(LOCKED) from None
+    except OSError as exc:  # a read-only or full output folder: a message, never a traceback
+        from benchkit.io.atomic import output_error
+
+        err(f"error: {output_error(processed, exc)}; what was committed before stays readable, the next run "
+            "redoes the rest")
+        raise typer.Exit(FAILED) from None
     if s.did_nothing and not s.errors:
         err(f"nothing changed: {len(s.skipped)} campaign(s) up to date, {len(s.forecasts_skipped)} forecast(s), "
             f"{len(s.diagnoses_skipped)} diagnosis(es) and {len(s.sweeps_skipped)} sweep(s) current ({s.seconds:.1f} s)")

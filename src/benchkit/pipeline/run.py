@@ -23,8 +23,15 @@ from benchkit import __version__
 from benchkit.backends.base import Backend
 from benchkit.io.atomic import atomic_write_json
 from benchkit.io.errors import InputError
+from benchkit.io.fileset import read_consistent
 from benchkit.maps.inputs import raw_tree_sha256
-from benchkit.reduce.campaign import ReduceSettings, find_campaigns, reduce_campaign
+from benchkit.reduce.campaign import (
+    REDUCTION_SET,
+    ReduceSettings,
+    duplicate_ids,
+    find_campaigns,
+    reduce_campaign,
+)
 
 STATE_FILE = "pipeline/state.json"
 DEFAULT_CONDITIONS = (("nedc", "driver"), ("hwfet", "driver"), ("const90", "cruise"))
@@ -68,16 +75,30 @@ def _read_state(processed: Path) -> dict:
 
 
 def _outputs_intact(out_dir: Path) -> bool:
-    red = out_dir / "reduction.json"
-    if not red.is_file():
-        return False
+    """The reduction's set is complete and consistent (an interrupted commit is settled first)."""
+    return read_consistent(out_dir, "reduction.json", REDUCTION_SET) is not None
+
+
+def _read_files_unchanged(folder: Path, out_dir: Path) -> bool:
+    """Every raw file the last reduction read still has the content hash it recorded.
+
+    The raw tree hash covers every file of the folder but hidden ones; a run file under a hidden
+    name (``runs/.x.csv``) is read all the same, so those are checked here one by one.
+    """
+    import pyarrow.parquet as pq
+
     try:
-        meta = json.loads(red.read_text())
-    except ValueError:
+        runs = pq.read_table(out_dir / "runs.parquet", columns=["file", "sha256"]).to_pylist()
+    except Exception:  # noqa: BLE001 - unreadable: reduce again
         return False
-    for name, key in (("points.parquet", "points_sha256"), ("runs.parquet", "runs_sha256")):
-        p = out_dir / name
-        if not p.is_file() or hashlib.sha256(p.read_bytes()).hexdigest() != meta.get(key):
+    for r in runs:
+        f, sha = r["file"], r["sha256"]
+        if not sha or not any(part.startswith(".") for part in Path(f).parts):
+            continue
+        try:
+            if hashlib.sha256((folder / f).read_bytes()).hexdigest() != sha:
+                return False
+        except OSError:
             return False
     return True
 
@@ -102,10 +123,15 @@ def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_C
     if not folders:
         summ.errors.append(f"{raw}: no campaign folders")
     campaigns = []
+    dup = duplicate_ids(folders)
     for folder in folders:
+        if folder in dup:
+            summ.errors.append(f"reduce {folder.name}: {dup[folder]}")
+            continue
         digest = raw_tree_sha256(folder) + ":" + key_settings
         prev = state.get(str(folder), {})
-        if prev.get("inputs") == digest and _outputs_intact(processed / prev.get("campaign", folder.name)):
+        out_dir = processed / prev.get("campaign", folder.name)
+        if prev.get("inputs") == digest and _outputs_intact(out_dir) and _read_files_unchanged(folder, out_dir):
             summ.skipped.append(prev["campaign"])
             campaigns.append(prev["campaign"])
             continue
@@ -277,7 +303,11 @@ def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, s
             summ.errors.append(f"forecast {c} {cond} {mode}: {out.error}")
             continue
         f = out.result
-        atomic_write_parquet(folder / "series.parquet", f.result.series)
+        try:
+            atomic_write_parquet(folder / "series.parquet", f.result.series)
+        except ValueError as exc:  # a non-finite value in the series: not written, and said so
+            summ.errors.append(f"forecast {c} {cond} {mode}: {exc}")
+            continue
         atomic_write_json(folder / "forecast.json", {**f.summary(), "campaign": c, "map_version": art.version,
                                                      "map_content_sha256": art.manifest["content_sha256"],
                                                      "preset": preset})

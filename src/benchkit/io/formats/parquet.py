@@ -13,7 +13,7 @@ from benchkit.io.formats.base import LogFormat, first_line
 
 def read_parquet(path: Path, data: bytes, source) -> pa.Table:
     try:
-        return pq.read_table(pa.BufferReader(data))
+        return pq.read_table(pa.BufferReader(data), page_checksum_verification=True)
     except (pa.ArrowException, OSError) as exc:
         raise InputError(path, f"unreadable Parquet file (truncated or corrupt?): {first_line(exc)}") from None
 
