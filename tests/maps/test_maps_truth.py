@@ -1,0 +1,83 @@
+"""Maps built from the virtual campaign against the virtual rig's truth, which benchkit did not compute.
+
+The sample campaign (paper truth, tests/conftest.py) is reduced and mapped in-process; every cell
+of the torque-loss maps is checked for ordered bounds (lower <= mean <= upper) and for the truth
+CVT loss T (1 - eta) of :class:`benchkit.virtual.truth.PaperLikeTruth` at the cell's coordinates
+(band speed, nominal ratio, CVT input torque T, the rig's 80 °C oil) inside its bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchkit.maps import build_maps
+from benchkit.maps.build import BuildSettings
+from benchkit.reduce.campaign import ReduceSettings, reduce_campaign
+from benchkit.virtual.rig import RigConfig
+from benchkit.virtual.truth import PaperLikeTruth, torque_loss_nm
+
+OIL_C = RigConfig().oil_temp_setpoint_c  # the rig holds each run's mean within +-1.5 °C of it
+
+
+@pytest.fixture(scope="module")
+def reduced_points(paper_campaign, tmp_path_factory) -> pd.DataFrame:
+    res = reduce_campaign(paper_campaign, tmp_path_factory.mktemp("truth-maps"), ReduceSettings(workers=1))
+    assert res.error is None
+    return pd.read_parquet(f"{res.out_dir}/points.parquet")
+
+
+@pytest.fixture(scope="module")
+def maps(reduced_points):
+    return build_maps(reduced_points, campaign="paper-sample")
+
+
+def _truth_grid(m) -> np.ndarray:
+    s, r, t = np.meshgrid(m.speeds_rpm, m.ratios, m.torques_nm, indexing="ij")
+    return torque_loss_nm(PaperLikeTruth(), r, s, t, OIL_C)
+
+
+def _grid(m, points: pd.DataFrame, column: str) -> np.ndarray:
+    """A points-table column on the map's (band, ratio, torque) grid (set coordinates)."""
+    keyed = points.set_index(["input_speed_set_rpm", "ratio_nominal", "input_torque_set_nm"])[column]
+    s, r, t = np.meshgrid(m.speeds_rpm, m.ratios, m.torques_nm, indexing="ij")
+    return keyed.loc[list(zip(s.ravel(), r.ravel(), t.ravel()))].to_numpy().reshape(m.shape)
+
+
+def test_every_cell_orders_lower_mean_upper(maps):
+    assert maps.shape == (5, 5, 10) and not maps.filled.any()
+    below = int((maps.loss_lower_nm > maps.loss_nm).sum())
+    above = int((maps.loss_nm > maps.loss_upper_nm).sum())
+    assert below == 0 and above == 0, (
+        f"{below} of {maps.loss_nm.size} cells have lower > mean and {above} have mean > upper: the "
+        "bounds and the mean must sit on the same (CVT input) torque axis")
+
+
+def test_the_rigs_truth_lies_inside_every_cells_bounds(maps, reduced_points):
+    truth = _truth_grid(maps)
+    # Tolerance per cell: the Student-t 95 % half-width of its repeat mean (3 repeats, t = 4.30),
+    # from the points table. The bounds are the mean with the two equipment-loss curves (Eq. 39),
+    # so they carry the mean's repeat noise; they do not cover it. Measured on the sample campaign
+    # and seeds 1..4: 7..14 of 250 cells have the truth just outside [lower, upper], by at most
+    # 0.80 of this half-width; a map left on the set torque axis has 35..48 cells beyond it.
+    tol = _grid(maps, reduced_points, "torque_loss_ci95_high_nm") - _grid(maps, reduced_points, "torque_loss_nm")
+    assert np.isfinite(tol).all() and (tol > 0).all()
+    excess = np.maximum(maps.loss_lower_nm - truth, truth - maps.loss_upper_nm)
+    out = excess > tol
+    worst = np.unravel_index(np.argmax(excess - tol), maps.shape)
+    assert not out.any(), (
+        f"truth outside [lower - tol, upper + tol] in {int(out.sum())} of {out.size} cells; worst at "
+        f"{maps.speeds_rpm[worst[0]]:g} r/min, ratio {maps.ratios[worst[1]]:g}, {maps.torques_nm[worst[2]]:g} N·m: "
+        f"truth {truth[worst]:.3f}, bounds [{maps.loss_lower_nm[worst]:.3f}, {maps.loss_upper_nm[worst]:.3f}], "
+        f"tol {tol[worst]:.3f} N·m")
+
+
+def test_a_set_torque_axis_map_misses_the_truth(reduced_points):
+    """The check above can fail: the same points mapped on the set torque (the rig's sensor torque,
+    1..3 N·m above what the CVT receives) put the truth at the cell's torque outside many cells."""
+    m = build_maps(reduced_points, campaign="paper-sample", settings=BuildSettings(torque_axis="set"))
+    truth = _truth_grid(m)
+    tol = _grid(m, reduced_points, "torque_loss_ci95_high_nm") - _grid(m, reduced_points, "torque_loss_nm")
+    outside = (np.maximum(m.loss_lower_nm - truth, truth - m.loss_upper_nm) > tol).sum()
+    assert outside >= 25  # 37 measured on the sample campaign (35..48 over seeds 1..4)
