@@ -273,6 +273,39 @@ def test_a_changed_input_gets_new_keys_and_an_unchanged_one_keeps_them(processed
     assert set(k0).isdisjoint(_keys(p))  # another lookup method
 
 
+def test_a_new_map_version_gets_new_keys_and_is_recomputed(processed, tmp_path):
+    """The store key holds the map's content hash: the same spec against a map of other content
+    (here the same campaign rebuilt on the set-torque axis, a new latest version) recomputes every
+    variant; against an unchanged map it reuses them."""
+    import shutil
+
+    from benchkit.maps.build import BuildSettings
+    from benchkit.maps.stage import build_campaign
+
+    root = tmp_path / "processed"
+    shutil.copytree(processed, root)  # the session's processed/ stays as it is
+    spec_path = write_spec(tmp_path / "spec", root, "mass_kg = [1600, 1800]")
+    store = ResultStore(tmp_path / "store")
+    with InProcessBackend() as be:
+        first = run_sweep(read_spec(spec_path), be, store)
+    assert first.computed == 2 and first.failed == 0
+    campaign = first.map_info["campaign"]
+    rebuilt = build_campaign(root, campaign, settings=BuildSettings(torque_axis="set"))
+    assert rebuilt.written and rebuilt.content_sha256 != first.map_info["content_sha256"]
+    with InProcessBackend() as be:
+        second = run_sweep(read_spec(spec_path), be, store)
+    assert second.map_info["version"] == rebuilt.version != first.map_info["version"]
+    old, new = set(first.table["variant_key"]), set(second.table["variant_key"])
+    assert old.isdisjoint(new), "a map of other content must give the variants other store keys"
+    assert second.reused == 0 and second.computed == 2, (
+        f"reused {second.reused}, computed {second.computed}: results of the old map were reused")
+    # the new map's losses reach the results (the set axis puts each loss 1..3 N·m higher in torque)
+    assert (second.table["cvt_loss_j"] != first.table["cvt_loss_j"]).all()
+    with InProcessBackend() as be:
+        third = run_sweep(read_spec(spec_path), be, store)
+    assert third.reused == 2 and third.computed == 0  # unchanged map: stored rows reused
+
+
 def test_swept_schedules_by_content_blends_and_effective_columns(processed, tmp_path):
     from benchkit.sweep.task import _GROUP_CACHE
 
