@@ -45,7 +45,8 @@ def test_pipeline_into_a_read_only_or_full_folder(small_master, tmp_path, monkey
 
 def test_maps_build_into_a_read_only_folder(small_master, tmp_path, monkeypatch):
     out = tmp_path / "out"
-    assert CliRunner().invoke(app, ["reduce", str(small_master), "--out", str(out), "--workers", "1"]).exit_code == 0
+    assert CliRunner().invoke(app, ["reduce", str(small_master), "--out", str(out), "--workers", "1",
+                                    "--no-maps"]).exit_code == 0
     _fail_writes(monkeypatch, errno.EROFS)
     r = CliRunner().invoke(app, ["maps", "build", str(out)])
     _clean_exit(r, "Read-only")

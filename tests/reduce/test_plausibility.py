@@ -25,7 +25,9 @@ def _edit(path, fn):
 
 
 def _reduce(folder, out, *extra):
-    r = CliRunner().invoke(app, ["reduce", str(folder), "--out", str(out), "--workers", "1", "--json", *extra])
+    # --max-excluded 100: these tests are about which runs are excluded, not the exit-status limit
+    r = CliRunner().invoke(app, ["reduce", str(folder), "--out", str(out), "--workers", "1", "--json",
+                                 "--max-excluded", "100", *extra])
     return r.exit_code, (json.loads(r.stdout) if r.stdout.strip().startswith("{") else None), r.output
 
 

@@ -84,9 +84,18 @@ def forecast_cmd(
 
         summary["plot"] = str(plot_series(r.series, f"{dl.name}: {condition} ({mode}), {r.l_per_100km:.2f} L/100 km",
                                           folder / "series.png"))
+    measured = _paper_drum(dl, condition, mode.value, vehicle)
+    summary["calibration"] = {"fuel_scale": fuel_scale, "calibrated": fuel_scale != 1.0}
+    summary["measured"] = measured
     atomic_write_json(folder / "forecast.json", summary)
     result(f"{dl.name} on {condition} ({mode}), map {art.maps.campaign} {art.version} ({method}): "
            f"{r.l_per_100km:.3f} L/100 km (bound maps: {f.l_per_100km_low:.3f} .. {f.l_per_100km_high:.3f})", as_json)
+    cal = f"calibrated: fuel-map factor {fuel_scale:g}" if fuel_scale != 1.0 else "uncalibrated (fuel-map factor 1)"
+    if measured is not None:
+        result(f"  measured on the paper's drum: {measured['l_per_100km']:.2f} L/100 km; forecast "
+               f"{100 * (r.l_per_100km - measured['l_per_100km']) / measured['l_per_100km']:+.1f} %, {cal}", as_json)
+    else:
+        result(f"  {cal}; no measurement of this car and condition bundled", as_json)
     for name, v in r.phases.items():
         result(f"  {name}: {v:.3f} L/100 km ({f.phases_low[name]:.3f} .. {f.phases_high[name]:.3f})", as_json)
     t = r.trace
@@ -95,6 +104,18 @@ def forecast_cmd(
     err(f"  wrote {folder}/series.parquet, forecast.json" + (", series.png" if plots else ""))
     if as_json:
         emit_json(summary)
+
+
+def _paper_drum(dl, condition: str, mode: str, vehicle) -> dict | None:
+    """The paper's drum measurement (Tables 4-5) of this condition, for a paper-car preset run."""
+    from benchkit.sim.forecast import PAPER_TABLE
+
+    if vehicle is not None or not str(dl.notes.get("preset", dl.name)).startswith("paper-car"):
+        return None
+    for cond, m, phase, drum, _ in PAPER_TABLE:
+        if cond == condition and m == mode and phase is None:
+            return {"source": "the paper's drum test (Tables 4-5), mean of 2", "l_per_100km": drum}
+    return None
 
 
 def _table_text(t: dict) -> str:
