@@ -50,7 +50,11 @@ def previous_inputs(car, cyc_in, veh, drv, eng, tcv, sch, maps):
     v = (veh.wheel_radius_m, veh.j_cvt_output_kgm2, veh.n_wheels, veh.j_wheel_kgm2, veh.j_engine_kgm2,
          veh.j_cvt_input_kgm2, veh.tcc_lock_kmh, veh.tcc_unlock_kmh, veh.ratio_rate_per_s, veh.peak_power_w,
          veh.peak_torque_nm, veh.fuel_density_kg_per_l)
-    return v, tuple(drv), tuple(cyc_in), tuple(eng), tuple(tcv), tuple(sch)[:3], tuple(maps)
+    e = car.engine
+    f = np.ascontiguousarray
+    old_eng = (f(e.speeds_rpm, dtype=float), f(e.max_torque_nm, dtype=float), f(e.motoring_torque_nm, dtype=float),
+               *tuple(eng)[3:])  # the previous kernel took T_max and T_M, not the throttle table
+    return v, tuple(drv), tuple(cyc_in), old_eng, tuple(tcv), tuple(sch)[:3], tuple(maps)
 
 
 def main() -> None:

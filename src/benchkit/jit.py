@@ -79,16 +79,34 @@ def _plain_now() -> bool:
     return getattr(_state, "plain", False) or bool(getattr(numba.config, "DISABLE_JIT", False))
 
 
-def jit(fn=None, *, parallel: bool = False):
-    """``numba.njit(cache=True, error_model="numpy")``, or the function itself while a plain copy
-    is being loaded (:func:`plain`) or numba's JIT is disabled."""
+def jit(fn=None, *, entry: bool = False, parallel: bool = False, inline: bool = False):
+    """``numba.njit(error_model="numpy")``, or the function itself while a plain copy is being
+    loaded (:func:`plain`) or numba's JIT is disabled.
+
+    ``entry=True`` (what Python calls compiled: the time loop's ``run_variants``, the lookups'
+    array loops) caches the compiled function on disk (``cache=True``). The component functions
+    are not cached: they compile as part of the entry that calls them, where LLVM inlines them.
+    A cached component is linked into its callers as machine code, which cannot be inlined, and
+    each call then passes every table array by value: a time loop compiled against cached
+    components ran at 1.7x the time of the same loop compiled with them. Python code calls a
+    component's plain function (:func:`python`), the same source. ``inline=True`` (the small
+    functions a component is built of: bisection, table cells, the map's rules): numba inlines
+    them at its IR level, where LLVM would keep a call that copies the table arrays (the map
+    lookup as four levels of calls took 1.9x the time of one function).
+    """
 
     def deco(f):
         if _plain_now():
             return f
-        return numba.njit(cache=True, error_model="numpy", parallel=parallel)(f)
+        opts = {"inline": "always"} if inline else {}
+        return numba.njit(cache=entry, error_model="numpy", parallel=parallel, **opts)(f)
 
     return deco(fn) if fn is not None else deco
+
+
+def python(f):
+    """The plain Python function behind a kernel function (itself, where JIT is off)."""
+    return getattr(f, "py_func", f)
 
 
 @intrinsic

@@ -35,6 +35,7 @@ from typing import Callable
 
 import numpy as np
 
+from benchkit.jit import python
 from benchkit.maps import rules
 from benchkit.maps.build import MapSet, band_edges_rpm
 
@@ -107,7 +108,7 @@ class Piecewise(SpeedRule):
     kernel_code = 0
 
     def scalar(self, speed_rpm: float) -> ScalarWeights:
-        return rules.speed_weights(rules.PIECEWISE, self.speeds, self.edges, float(speed_rpm))  # Eq. 45
+        return python(rules.speed_weights)(rules.PIECEWISE, self.speeds, self.edges, float(speed_rpm))  # Eq. 45
 
     def array(self, speed_rpm: np.ndarray) -> ArrayWeights:
         return _weights_array(rules.PIECEWISE, self.speeds, self.edges, speed_rpm)
@@ -120,7 +121,7 @@ class Interpolated(SpeedRule):
     kernel_code = 1
 
     def scalar(self, speed_rpm: float) -> ScalarWeights:
-        return rules.speed_weights(rules.INTERPOLATED, self.speeds, self.edges, float(speed_rpm))
+        return python(rules.speed_weights)(rules.INTERPOLATED, self.speeds, self.edges, float(speed_rpm))
 
     def array(self, speed_rpm: np.ndarray) -> ArrayWeights:
         return _weights_array(rules.INTERPOLATED, self.speeds, self.edges, speed_rpm)
@@ -213,7 +214,7 @@ class MapLookup:
             return math.nan
         s0, s1, w = self.rule.scalar(speed_rpm)
         L, shi, klo = self._tables4
-        return float(rules.loss_at_weights(L, shi, klo, self.ratios, self.tq, 0, int(s0), int(s1), float(w),
+        return float(python(rules.loss_at_weights)(L, shi, klo, self.ratios, self.tq, 0, int(s0), int(s1), float(w),
                                            float(ratio), float(torque_nm)))
 
     def _loss_array(self, ratio: np.ndarray, speed_rpm: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:

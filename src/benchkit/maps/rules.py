@@ -21,7 +21,7 @@ from benchkit.jit import jit
 PIECEWISE, INTERPOLATED = 0, 1
 
 
-@jit
+@jit(inline=True)
 def bisect_right(xs, x):
     """Index of the first element > ``x`` on the increasing ``xs`` (Python's ``bisect_right``)."""
     lo, hi = 0, xs.shape[0]
@@ -34,7 +34,7 @@ def bisect_right(xs, x):
     return lo
 
 
-@jit
+@jit(inline=True)
 def bisect_left(xs, x):
     """Index of the first element >= ``x`` (Python's ``bisect_left``)."""
     lo, hi = 0, xs.shape[0]
@@ -47,7 +47,7 @@ def bisect_left(xs, x):
     return lo
 
 
-@jit
+@jit(inline=True)
 def speed_weights(rule, speeds, edges, speed_rpm):
     """Band weights (s0, s1, w) at ``speed_rpm``: value = (1 - w) band[s0] + w band[s1].
 
@@ -65,7 +65,7 @@ def speed_weights(rule, speeds, edges, speed_rpm):
     return s, s + 1, (n - speeds[s]) / (speeds[s + 1] - speeds[s])
 
 
-@jit
+@jit(inline=True)
 def _band(L, SHI, KLO, b, s, i, u, mode, j, v, dt):
     """Linear in ratio between grid ratios i, i+1 of band s of bound b (rules 2-4 in torque)."""
     if mode == 0:
@@ -81,7 +81,7 @@ def _band(L, SHI, KLO, b, s, i, u, mode, j, v, dt):
     return a + u * (c - a)  # rule 2: linear in ratio
 
 
-@jit
+@jit(inline=True)
 def _cell(tq, rl, ratio, torque_nm):
     """(ratio cell i, weight u, torque mode, torque cell j, weight v, torque beyond the grid dt)."""
     t = -torque_nm if torque_nm < 0 else torque_nm  # rule 5
@@ -101,7 +101,7 @@ def _cell(tq, rl, ratio, torque_nm):
     return i, u, mode, j, v, dt
 
 
-@jit
+@jit(inline=True)
 def loss_at_weights(L, SHI, KLO, rl, tq, b, s0, s1, w, ratio, torque_nm):
     """Torque loss [N·m] of bound ``b`` with the band weights (s0, s1, w) (Eq. 43, 45); NaN in, NaN out."""
     if ratio != ratio or torque_nm != torque_nm or w != w:
@@ -114,7 +114,7 @@ def loss_at_weights(L, SHI, KLO, rl, tq, b, s0, s1, w, ratio, torque_nm):
     return band0 + w * (band1 - band0)  # linear in speed
 
 
-@jit
+@jit(entry=True)
 def loss_at_weights_many(L, SHI, KLO, rl, tq, s0, s1, w, ratio, torque_nm):
     """:func:`loss_at_weights` of bound 0 for 1-D arrays of equal length."""
     out = np.empty(ratio.shape[0])
@@ -125,7 +125,7 @@ def loss_at_weights_many(L, SHI, KLO, rl, tq, s0, s1, w, ratio, torque_nm):
     return out
 
 
-@jit
+@jit(inline=True)
 def map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm):
     """CVT torque loss [N·m] with a compiled speed rule, ``blend`` between the bounds (``L``
     stacks mean, lower, upper: -1 lower, 0 mean, +1 upper, linear between)."""
@@ -135,16 +135,13 @@ def map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rp
     mean = loss_at_weights(L, SHI, KLO, rl, tq, 0, s0, s1, w, ratio, torque_nm)
     if blend == 0.0:
         return mean
-    if blend == -1.0:
-        return loss_at_weights(L, SHI, KLO, rl, tq, 1, s0, s1, w, ratio, torque_nm)
-    if blend == 1.0:
-        return loss_at_weights(L, SHI, KLO, rl, tq, 2, s0, s1, w, ratio, torque_nm)
-    if blend > 0.0:
-        return mean + blend * (loss_at_weights(L, SHI, KLO, rl, tq, 2, s0, s1, w, ratio, torque_nm) - mean)
-    return mean + blend * (mean - loss_at_weights(L, SHI, KLO, rl, tq, 1, s0, s1, w, ratio, torque_nm))
+    other = loss_at_weights(L, SHI, KLO, rl, tq, 2 if blend > 0.0 else 1, s0, s1, w, ratio, torque_nm)
+    if blend == 1.0 or blend == -1.0:
+        return other
+    return mean + abs(blend) * (other - mean)  # towards the upper (blend > 0) or the lower bound
 
 
-@jit
+@jit(entry=True)
 def speed_weights_many(rule, speeds, edges, speed_rpm):
     """:func:`speed_weights` at every speed of the 1-D array ``speed_rpm``."""
     n = speed_rpm.shape[0]

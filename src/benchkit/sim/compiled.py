@@ -64,7 +64,10 @@ class TabulatedLoss:
         return self._tables
 
     def torque_loss_nm(self, ratio, input_speed_rpm, input_torque_nm):
+        from benchkit.jit import python
         from benchkit.sim.physics import map_loss_nm
+
+        map_loss_nm = python(map_loss_nm)
 
         t = self._tables
         L, s, k = t.loss_nm[None], t.slope_hi[None], t.k_lo[None]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from benchkit.jit import python
 from benchkit.sim import physics
 
 
@@ -52,7 +53,7 @@ class Driver:
               m_eff_kg: float, dt: float) -> float:
         """Demanded wheel force [N] for this step."""
         p = self.params
-        f, self.integral, self.last_force_n = physics.driver_force_n(
+        f, self.integral, self.last_force_n = python(physics.driver_force_n)(
             p.kp_per_s, p.ki_per_s2, p.integral_limit_mps_s, float(p.force_rate_n_per_s), self.integral,
             self.last_force_n, self._first, float(v_mps), float(v_ref_now), float(v_ref_ahead), float(ff_force_n),
             float(m_eff_kg), float(dt))

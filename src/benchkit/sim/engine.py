@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from benchkit.io.tables import read_engine_tables
+from benchkit.jit import python
 from benchkit.sim import physics
 from benchkit.sim.physics import RPM_TO_RADS  # noqa: F401 - re-exported for the engine's users
 
@@ -76,32 +77,32 @@ class Engine:
     def max_torque(self, n_rpm: float) -> float:
         """T_max(n) [N·m]."""
         n, tmax = self._tables[:2]
-        return float(physics.interp1(n, tmax, float(n_rpm)))
+        return float(python(physics.interp1)(n, tmax, float(n_rpm)))
 
     def motoring_torque(self, n_rpm: float) -> float:
         """T_M(n) [N·m] (Eq. 3)."""
         n, tmot = self._tables[0], self._tables[2]
-        return float(physics.interp1(n, tmot, float(n_rpm)))
+        return float(python(physics.interp1)(n, tmot, float(n_rpm)))
 
     def torque(self, throttle_pct: float, n_rpm: float) -> float:
         """T_e(alpha, n_e) [N·m] from the throttle map (Eq. 1; default linear between motoring and full load)."""
         n, a, z = self._tables[8]
-        return float(physics.engine_torque_nm(n, a, z, float(throttle_pct), float(n_rpm)))
+        return float(python(physics.engine_torque_nm)(n, a, z, float(throttle_pct), float(n_rpm)))
 
     def throttle_for(self, torque_nm: float, n_rpm: float) -> float:
         """Throttle [%] that gives ``torque_nm`` at ``n_rpm``, held at 0..100 (inverse of Eq. 1)."""
         n, a, z = self._tables[8]
-        return float(physics.throttle_for_torque(n, a, z, float(torque_nm), float(n_rpm)))
+        return float(python(physics.throttle_for_torque)(n, a, z, float(torque_nm), float(n_rpm)))
 
     def accessory_torque(self, n_rpm: float) -> float:
         """T_loss(n_e) [N·m] (Eq. 36)."""
         _, _, _, a_n, a_t = self._tables[:5]
-        return float(physics.interp1(a_n, a_t, float(n_rpm)))
+        return float(python(physics.interp1)(a_n, a_t, float(n_rpm)))
 
     def fuel_rate(self, n_rpm: float, torque_nm: float, throttle_pct: float) -> float:
         """Fuel flow [g/s] (Eq. 5), bilinear in the map, clamped at its edges; 0 on overrun cut-off."""
         fs, ft, fz = self._tables[5:8]
-        return float(physics.fuel_rate_gps(fs, ft, fz, float(self.fuel_cutoff_rpm), float(n_rpm), float(torque_nm),
+        return float(python(physics.fuel_rate_gps)(fs, ft, fz, float(self.fuel_cutoff_rpm), float(n_rpm), float(torque_nm),
                                            float(throttle_pct)))
 
 

@@ -5,17 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from benchkit.jit import python
 from benchkit.sim import physics
 
 
 def interp1(xs, ys, x: float) -> float:
     """Linear in ``x`` on the increasing axis ``xs``, clamped at the ends (as ``np.interp``)."""
-    return float(physics.interp1(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float), float(x)))
+    return float(python(physics.interp1)(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float), float(x)))
 
 
 def bilinear(xs, ys, z, x: float, y: float) -> float:
     """Bilinear on the grid ``z[i][j]`` over axes ``xs`` x ``ys``, clamped at the edges."""
-    return float(physics.bilinear(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float),
+    return float(python(physics.bilinear)(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float),
                                   np.ascontiguousarray(z, dtype=float), float(x), float(y)))
 
 

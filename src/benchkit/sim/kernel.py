@@ -177,44 +177,39 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
         gear = ratio * i0 / r  # wheel force per N·m at the CVT input
         w_p = v * ratio * i0 / r
         t_pump = t_turb = dtb = 0.0
+        t_out = (f_dem + f_ratio) / gear  # torque the CVT output must see, referred to its input
         if locked:
-            n_e = w_p / RPM_TO_RADS
+            n_e = n_in = w_p / RPM_TO_RADS
+        else:
+            n_e, n_in = w_e / RPM_TO_RADS, w_p / RPM_TO_RADS
+        # the throttle request takes the loss at the torque the output needs; the small error (the
+        # loss of the loss) is left to the driver's PI
+        loss_req = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
+                               oil.ref_c, oil_c, ratio, n_in, t_out)
+        t_acc = interp1(acc_n, acc_t, n_e)  # Eq. 36
+        if locked:
             w_dot = (a_want * ratio + v * didt) * i0 / r
-            t_shaft = (f_dem + f_ratio) / gear  # torque the CVT output must see, referred to its input
-            # the throttle request takes the loss at the torque the output needs; the small error
-            # (the loss of the loss) is left to the driver's PI
-            loss = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                               oil.ref_c, oil_c, ratio, n_e, t_shaft)
-            t_acc = interp1(acc_n, acc_t, n_e)  # Eq. 36
             throttle = 0.0
             if n_e <= eng.max_speed_rpm:
-                throttle = throttle_for_torque(e_n, e_a, e_t, t_shaft + loss + t_acc, n_e)
+                throttle = throttle_for_torque(e_n, e_a, e_t, t_out + loss_req + t_acc, n_e)
             t_e = engine_torque_nm(e_n, e_a, e_t, throttle, n_e)  # Eq. 1
-            t_cvt_in = t_e - t_acc - (jb + jp) * w_dot
-            loss = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                               oil.ref_c, oil_c, ratio, n_e, t_cvt_in)
-            f_drive = (t_e - t_acc - loss) * gear - f_ratio
+            t_cvt = t_e - t_acc - (jb + jp) * w_dot  # the engine's torque less what spins up the input side
         else:
-            n_e, n_t = w_e / RPM_TO_RADS, w_p / RPM_TO_RADS
-            t_acc = interp1(acc_n, acc_t, n_e)  # Eq. 36
             if veh.standstill_neutral != 0.0 and v <= 0.05 and pedal <= 0.0:
                 t_pump = veh.standstill_drag_nm  # forward clutch open: the pump turns against its drag
             else:
-                t_pump, t_turb, dtb = converter_torques(tc_sr, tc_c, tc_tr, n_e, n_t)  # Eq. 8-12
-            t_turb_req = (f_dem + f_ratio) / gear
-            loss = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                               oil.ref_c, oil_c, ratio, n_t, t_turb_req)
-            t_turb_req += loss
+                t_pump, t_turb, dtb = converter_torques(tc_sr, tc_c, tc_tr, n_e, n_in)  # Eq. 8-12
             tr = t_turb / t_pump if t_pump > 1e-9 and t_turb != 0.0 else 2.0
-            t_e_req = max(t_turb_req / tr, 0.0) + t_acc
+            t_e_req = max((t_out + loss_req) / tr, 0.0) + t_acc
             t_idle = t_pump + t_acc + jb * (idle_w - w_e) / IDLE_TAU_S  # idle-speed control
             throttle = throttle_for_torque(e_n, e_a, e_t, t_idle, n_e)
             if pedal > 0.0:
                 throttle = max(throttle, throttle_for_torque(e_n, e_a, e_t, t_e_req, n_e))
             t_e = engine_torque_nm(e_n, e_a, e_t, throttle, n_e)  # Eq. 1
-            loss = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                               oil.ref_c, oil_c, ratio, n_t, t_turb)
-            f_drive = (t_turb - loss) * gear - f_ratio
+            t_cvt = t_turb
+        loss = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
+                           oil.ref_c, oil_c, ratio, n_in, t_cvt)
+        f_drive = (((t_e - t_acc) if locked else t_turb) - loss) * gear - f_ratio
         f_net = f_drive - f_road
         # the driver brakes (foot off the accelerator) when the car would go faster than wanted:
         # on overrun beyond what the closed throttle gives, or against creep at low speed
@@ -303,7 +298,7 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
     out[q, O_STEPS_OUTSIDE] = outside
 
 
-@jit
+@jit(entry=True)
 def run_variants(par, veh, drv, cyc, eng, tc, sch, mp, oil, record):
     """Run every variant, one after the other; returns ``(out, series)``.
 
@@ -319,7 +314,7 @@ def run_variants(par, veh, drv, cyc, eng, tc, sch, mp, oil, record):
     return out, rec
 
 
-@jit(parallel=True)
+@jit(entry=True, parallel=True)
 def run_variants_threaded(par, veh, drv, cyc, eng, tc, sch, mp, oil):
     """:func:`run_variants` without series, the variants spread over numba's threads
     (``numba.set_num_threads``); each variant's numbers are those of the serial loop."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from benchkit.jit import python
 from benchkit.sim import physics
 
 
@@ -32,6 +33,6 @@ class ThermalOil:
 
     def step(self, oil_c: float, cvt_loss_w: float, dt_s: float) -> float:
         """Oil temperature [°C] after ``dt_s`` with ``cvt_loss_w`` [W] of CVT loss heat (explicit)."""
-        return float(physics.oil_step_c(float(oil_c), float(cvt_loss_w), float(dt_s), self.heat_capacity_j_per_k,
+        return float(python(physics.oil_step_c)(float(oil_c), float(cvt_loss_w), float(dt_s), self.heat_capacity_j_per_k,
                                         self.warmer_w_per_k, self.coolant_c, self.cooler_w_per_k,
                                         self.cooler_open_w_per_k, self.thermostat_c, self.ambient_c))

@@ -22,7 +22,7 @@ RPM_TO_RADS = math.pi / 30.0
 EQ4_KMH = 0.377
 
 
-@jit
+@jit(inline=True)
 def interp1(xs, ys, x):
     """Linear in ``x`` on the increasing axis ``xs``, clamped at the ends (as ``np.interp``)."""
     n = xs.shape[0]
@@ -34,7 +34,7 @@ def interp1(xs, ys, x):
     return ys[k] + (x - xs[k]) / (xs[k + 1] - xs[k]) * (ys[k + 1] - ys[k])
 
 
-@jit
+@jit(inline=True)
 def bilinear(xs, ys, z, x, y):
     """Bilinear on the grid ``z[i, j]`` over the axes ``xs`` x ``ys``, clamped at the edges."""
     nx, ny = xs.shape[0], ys.shape[0]
@@ -73,26 +73,44 @@ def ratio_for_speed(input_speed_rpm, v_kmh, wheel_radius_m, final_drive, ratio_m
 
 # --- engine --------------------------------------------------------------------------------------
 
+@jit(inline=True)
+def _speed_cell(speeds_rpm, speed_rpm):
+    """(cell i, weight u) of ``speed_rpm`` on the axis, clamped at its ends."""
+    ns = speeds_rpm.shape[0]
+    x = min(max(speed_rpm, speeds_rpm[0]), speeds_rpm[ns - 1])
+    i = min(bisect_right(speeds_rpm, x) - 1, ns - 2)
+    return i, (x - speeds_rpm[i]) / (speeds_rpm[i + 1] - speeds_rpm[i])
+
+
 @jit
 def engine_torque_nm(speeds_rpm, throttles_pct, torque_nm, throttle_pct, speed_rpm):
-    """T_e(alpha, n_e) [N·m] from the throttle map ``torque_nm[speed, throttle]`` (Eq. 1), bilinear.
+    """T_e(alpha, n_e) [N·m] from the throttle map ``torque_nm[speed, throttle]`` (Eq. 1), bilinear
+    and clamped at its edges.
 
     The contract's default map has two throttle columns, 0 % = motoring torque T_M(n) (Eq. 3)
     and 100 % = full load T_max(n): T_e = T_M + alpha/100 (T_max - T_M).
     """
-    return bilinear(speeds_rpm, throttles_pct, torque_nm, speed_rpm, throttle_pct)
+    i, u = _speed_cell(speeds_rpm, speed_rpm)
+    na = throttles_pct.shape[0]
+    a = min(max(throttle_pct, throttles_pct[0]), throttles_pct[na - 1])
+    j = min(bisect_right(throttles_pct, a) - 1, na - 2)
+    w = (a - throttles_pct[j]) / (throttles_pct[j + 1] - throttles_pct[j])
+    lo = torque_nm[i, j] + u * (torque_nm[i + 1, j] - torque_nm[i, j])
+    hi = torque_nm[i, j + 1] + u * (torque_nm[i + 1, j + 1] - torque_nm[i, j + 1])
+    return lo + w * (hi - lo)  # Eq. 1
 
 
 @jit
 def throttle_for_torque(speeds_rpm, throttles_pct, torque_nm, want_nm, speed_rpm):
     """Throttle [%] that gives ``want_nm`` at ``speed_rpm`` (Eq. 1 inverted on the throttle map,
     torque rising with throttle), held at the map's lowest and highest throttle."""
+    i, u = _speed_cell(speeds_rpm, speed_rpm)
     na = throttles_pct.shape[0]
-    t_prev = bilinear(speeds_rpm, throttles_pct, torque_nm, speed_rpm, throttles_pct[0])
+    t_prev = torque_nm[i, 0] + u * (torque_nm[i + 1, 0] - torque_nm[i, 0])
     if want_nm <= t_prev:
         return throttles_pct[0]
     for j in range(1, na):
-        t_j = bilinear(speeds_rpm, throttles_pct, torque_nm, speed_rpm, throttles_pct[j])
+        t_j = torque_nm[i, j] + u * (torque_nm[i + 1, j] - torque_nm[i, j])
         if want_nm <= t_j:
             return throttles_pct[j - 1] + (want_nm - t_prev) / (t_j - t_prev) * (throttles_pct[j] - throttles_pct[j - 1])
         t_prev = t_j
@@ -132,7 +150,7 @@ def converter_torques(speed_ratio, pump_coeff, torque_ratio, pump_rpm, turbine_r
 
 # --- CVT loss: the map's rules (benchkit.maps.rules) and the driveline's loss laws -----------------
 
-@jit
+@jit(inline=True)
 def cvt_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, interp_weight, oil_loss_per_k, oil_ref_c, oil_c,
                 ratio, speed_rpm, torque_nm):
     """The driveline's CVT loss [N·m]: the map (:func:`map_loss_nm`), moved ``interp_weight`` of the
@@ -178,7 +196,7 @@ def oil_step_c(oil_c, cvt_loss_w, dt_s, heat_capacity_j_per_k, warmer_w_per_k, c
     return oil_c + dt_s * q / heat_capacity_j_per_k
 
 
-@jit
+@jit(entry=True)
 def bilinear_many(xs, ys, z, x, y):
     """:func:`bilinear` at every point of the 1-D arrays ``x``, ``y`` (same length)."""
     out = np.empty(x.shape[0])

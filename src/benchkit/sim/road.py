@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from benchkit.jit import python
 from benchkit.sim import physics
 from benchkit.sim.physics import G_MPS2 as G  # gravity [m/s²], as the paper uses
 
@@ -18,7 +19,7 @@ class RoadLoad:
 
     def force(self, speed_mps: float, grade: float = 0.0, mass_kg: float = 0.0) -> float:
         """Road-load force [N] at ``speed_mps``; ``grade`` (rise/run) adds G m i_R (Eq. 30)."""
-        return float(physics.road_force_n(self.f0_n, self.f1_n_per_kmh, self.f2_n_per_kmh2, float(speed_mps),
+        return float(python(physics.road_force_n)(self.f0_n, self.f1_n_per_kmh, self.f2_n_per_kmh2, float(speed_mps),
                                           float(grade), float(mass_kg)))
 
     @classmethod

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.io.tables import SCHEDULE_AXES, read_schedule_table
+from benchkit.jit import python
 from benchkit.sim import physics
 
 
@@ -44,7 +45,7 @@ class SpeedSchedule:
     def target_input_speed(self, v_kmh: float, alpha_pct: float) -> float:
         """Target CVT input speed [r/min] (Eq. 46), bilinear in the table, held beyond its edges."""
         v, a, z = self._arrays
-        return float(physics.bilinear(v, a, z, float(v_kmh), float(alpha_pct)))
+        return float(python(physics.bilinear)(v, a, z, float(v_kmh), float(alpha_pct)))
 
     def to_frame(self) -> pd.DataFrame:
         rows = [(v, t, self.input_speed_rpm[a][b]) for a, v in enumerate(self.vehicle_speeds_kmh)
@@ -55,7 +56,7 @@ class SpeedSchedule:
 def ratio_for_speed(input_speed_rpm: float, v_kmh: float, wheel_radius_m: float, final_drive: float,
                     ratio_min: float, ratio_max: float) -> float:
     """CVT ratio that turns the input at ``input_speed_rpm`` at ``v_kmh`` (Eq. 4, i_TC = 1), in range (Eq. 16)."""
-    return float(physics.ratio_for_speed(float(input_speed_rpm), float(v_kmh), float(wheel_radius_m),
+    return float(python(physics.ratio_for_speed)(float(input_speed_rpm), float(v_kmh), float(wheel_radius_m),
                                          float(final_drive), float(ratio_min), float(ratio_max)))
 
 

@@ -17,6 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
+from benchkit.jit import python
 from benchkit.sim import physics
 
 #: benchkit's default characteristic (no TC data in the paper): a typical passenger-car
@@ -49,5 +50,5 @@ class TorqueConverter:
     def torques(self, pump_rpm: float, turbine_rpm: float) -> tuple[float, float, float]:
         """(pump torque, turbine torque [N·m], d pump torque / d pump speed [N·m per r/min]) (Eq. 8-12)."""
         sr, c, tr = self._arrays
-        tb, tt, d = physics.converter_torques(sr, c, tr, float(pump_rpm), float(turbine_rpm))
+        tb, tt, d = python(physics.converter_torques)(sr, c, tr, float(pump_rpm), float(turbine_rpm))
         return float(tb), float(tt), float(d)
