@@ -12,7 +12,11 @@ autocorrelation-consistent (Newey-West) standard errors. The five candidates of 
     warmer at higher speed, as a road-load error grows with speed). Two filters do:
 
     1. within the tests: a cause is eligible only if its covariates explain how the residual
-       moves *inside* the tests (each test's mean removed; HAC Wald p < ALPHA);
+       moves *inside* the tests beyond what the other two candidates' covariates explain (each
+       test's mean removed, one joint fit of all three; HAC Wald p < ALPHA). Alone, a candidate
+       would borrow another's evidence through a shared within-test movement: in a constant-
+       speed test a road-load error moves only with the ratio, and the ratio follows the
+       throttle, which follows whatever moves the residual (the oil warming);
     2. across the tests: of the eligible causes, the subset (2^3 at most) whose joint fit best
        predicts the torque residual of training tests it was not fitted to (leave one test
        out; squared error of the fuel-rate residual, i.e. the torque residual times the fuel
@@ -62,7 +66,7 @@ class CauseTest:
     effect: dict
     share_abs_pct: float = 0.0  # each training test's part by its size [% of fuel]
     cv_skill: float | None = None  # torque causes: leave-one-test-out gain of adding it (1 - SSE ratio)
-    p_within: float | None = None  # torque causes: p of its covariates within the tests (means removed)
+    p_within: float | None = None  # torque causes: p of its covariates within the tests (means removed), beyond the other two
     selected: bool = True  # torque causes: in the selected subset; the others always True
     significant: bool = False
     material: bool = False
@@ -185,12 +189,15 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
 
     # within-test evidence: the cause's covariates must explain how the residual moves inside the
     # tests (test means removed), not only how the tests' means differ, which few tests cannot
-    # attribute (the oil runs warmer at higher speed, like a road-load error grows with speed)
+    # attribute (the oil runs warmer at higher speed, like a road-load error grows with speed).
+    # Judged in one within-test fit of all three, each cause beyond the other two: inside a
+    # constant-speed test a road-load error can only move with the ratio (gear), and the ratio
+    # follows the throttle, which follows whatever moves the residual (the oil warming), so a
+    # test of the road-load columns alone borrows the oil's within-test evidence
     y_in = y - pd.Series(y).groupby(groups).transform("mean").to_numpy()
     x_in = x - pd.DataFrame(x).groupby(groups).transform("mean").to_numpy()
-    x_norm = np.linalg.norm(x, axis=0)
-    p_within = {c: _Fit(y_in, x_in[:, TORQUE_COLUMNS[c]], lags, x_norm[TORQUE_COLUMNS[c]]).wald_p(
-        list(range(len(TORQUE_COLUMNS[c])))) for c in TORQUE_COLUMNS}
+    within = _Fit(y_in, x_in, lags, np.linalg.norm(x, axis=0))
+    p_within = {c: within.wald_p(TORQUE_COLUMNS[c]) for c in TORQUE_COLUMNS}
     eligible = [c for c in TORQUE_COLUMNS if _eligible(p_within[c])]
     cv_cache: dict[tuple[int, ...], float] = {}
 
