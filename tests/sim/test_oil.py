@@ -57,3 +57,21 @@ def test_temperature_dependent_loss_changes_fuel(car, implementation):
 def test_oil_loss_needs_an_oil_model(car):
     with pytest.raises(ValueError, match="oil"):
         replace(car, oil_loss_per_k=0.01)
+
+
+def test_converter_slip_heat_warms_the_oil(car, implementation):
+    """The converter runs in the transmission's fluid: over NEDC (converter open below 20 km/h,
+    ~600 kJ of slip heat, ~900 kJ of CVT loss) the heat the oil stored plus what it exchanged
+    with the warmer and the cooler equals the CVT's and the converter's loss energy of the audit.
+    Before, only the CVT loss heated it and the balance missed the converter's ~40 %. Tolerance
+    1 % of the heat in: the lock-up clutch's slip energy at each lock-up (in ``tc_loss_j``, not
+    heating the oil; a few kJ on NEDC) and the last step's update, which the series does not hold."""
+    oil = ThermalOil(initial_c=60.0)
+    r = simulate(replace(car, oil=oil), get_cycle("nedc"), "driver", implementation=implementation)
+    theta, dt = r.series["oil_temp_c"].to_numpy(), 0.1
+    assert theta.max() < oil.thermostat_c  # one cooler conductance throughout, as below
+    exchanged = dt * np.sum(oil.warmer_w_per_k * (oil.coolant_c - theta[:-1])
+                            - oil.cooler_w_per_k * (theta[:-1] - oil.ambient_c))
+    heat_in = oil.heat_capacity_j_per_k * (theta[-1] - theta[0]) - exchanged
+    assert r.audit["tc_loss_j"] > 0.3 * r.audit["cvt_loss_j"]  # the check has something to see
+    assert heat_in == pytest.approx(r.audit["cvt_loss_j"] + r.audit["tc_loss_j"], rel=0.01)

@@ -242,8 +242,8 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
         e_work += p_eng * dt
         e_pos += max(p_eng, 0.0) * dt
         acc_l += t_acc * w_e_mid * dt
-        if not locked:
-            tc_l += (t_pump * w_e_mid - t_turb * w_p_mid) * dt
+        tc_w = 0.0 if locked else t_pump * w_e_mid - t_turb * w_p_mid  # the converter's slip heat [W]
+        tc_l += tc_w * dt
         cvt_l += loss * w_p_mid * dt
         brake_e += f_brake * v_mid * dt
         road_w += f_road * v_mid * dt
@@ -280,7 +280,8 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
             rec[k, S_FUEL_CUM_L] = fuel_g / 1000.0 / veh.fuel_density_kg_per_l
             rec[k, S_OIL_C] = oil_c
         if oil_on:
-            oil_c = oil_step_c(oil_c, loss * w_p_mid, dt, oil.heat_capacity_j_per_k, oil.warmer_w_per_k,
+            # the converter runs in the transmission's fluid: its slip heat warms the oil with the CVT's loss
+            oil_c = oil_step_c(oil_c, loss * w_p_mid + tc_w, dt, oil.heat_capacity_j_per_k, oil.warmer_w_per_k,
                                oil.coolant_c, oil.cooler_w_per_k, oil.cooler_open_w_per_k, oil.thermostat_c,
                                oil.ambient_c)
         throttle_seen += (throttle - throttle_seen) * min(1.0, dt / veh.throttle_filter_s) if veh.throttle_filter_s > 0 \

@@ -4,10 +4,12 @@ The paper's bench map was measured at 80 ± 2 °C while the car's oil ran 69..10
 oil model a forecast can carry the temperature and a temperature-dependent loss
 (``Driveline.oil_loss_per_k``). One lumped mass of oil and steel:
 
-    C dθ/dt = P_cvt_loss + G_w (θ_coolant - θ) - G_a(θ) (θ - θ_ambient)
+    C dθ/dt = P_cvt_loss + P_converter_slip + G_w (θ_coolant - θ) - G_a(θ) (θ - θ_ambient)
 
-with the CVT's loss power heating it, the engine-coolant warmer pulling it towards the coolant
-temperature, and the cooler to ambient (its conductance rising above the thermostat).
+with the CVT's loss power and the open converter's slip power (T_pump ω_pump - T_turbine
+ω_turbine; the converter runs in the same fluid) heating it, the engine-coolant warmer pulling it
+towards the coolant temperature, and the cooler to ambient (its conductance rising above the
+thermostat).
 """
 
 from __future__ import annotations
