@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchkit.io.errors import InputError
+from benchkit.io.cycle_csv import MAX_ABS_GRADE, read_cycle_table  # noqa: F401 - re-exported
 
 __all__ = [
     "CYCLES",
@@ -65,8 +65,6 @@ _MANIFEST = _manifest()
 CONST_DURATION_S = float(_MANIFEST["constant"]["duration_s"])
 #: EPA FTP-75 composite weights of the cold-start and hot-start tests [-]
 FTP75_WEIGHTS = dict(_MANIFEST["cycles"]["ftp75"]["weights"])
-#: largest |grade| [rise/run] a user CSV may give; larger values are most likely percent
-MAX_ABS_GRADE = 0.5
 
 _KMH_PER_MPS = 3.6
 #: tolerance [s] for times that should coincide (phase bounds, query times at the ends)
@@ -385,72 +383,9 @@ def read_cycle_csv(path: str | Path, name: str | None = None) -> Cycle:
         1-based data row (blank lines not counted), ``channel`` the column.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(path, "cycle file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot read the cycle file: {getattr(exc, 'strerror', None) or exc}") from None
-
-    rows = [r for r in csv.reader(text.splitlines()) if any(cell.strip() for cell in r)]
-    if not rows:
-        raise InputError(path, "empty file; expected a header row with time_s and speed_kmh "
-                               "(or speed_mps), then at least 2 data rows")
-    header = [h.strip() for h in rows[0]]
-    data = rows[1:]
-    found = ", ".join(f"'{h}'" for h in header)
-    if "time_s" not in header:
-        raise InputError(path, f"column 'time_s' [s] is missing; found {found}", channel="time_s")
-    speed_cols = [c for c in ("speed_kmh", "speed_mps") if c in header]
-    if not speed_cols:
-        raise InputError(path, f"no speed column: expected 'speed_kmh' [km/h] or 'speed_mps' [m/s]; "
-                               f"found {found}", channel="speed_kmh")
-    if len(speed_cols) == 2:
-        raise InputError(path, "both 'speed_kmh' and 'speed_mps' are given; keep one", channel="speed_kmh")
-    speed_col = speed_cols[0]
-    if len(data) < 2:
-        raise InputError(path, f"{len(data)} data row(s); a cycle needs at least 2")
-
-    wanted = ["time_s", speed_col] + (["grade"] if "grade" in header else [])
-    idx = {c: header.index(c) for c in wanted}
-    values = {c: np.empty(len(data)) for c in wanted}
-    for r, cells in enumerate(data, start=1):
-        for c in wanted:
-            j = idx[c]
-            cell = cells[j].strip() if j < len(cells) else ""
-            if cell == "":
-                raise InputError(path, f"empty value (expected a number; the row has {len(cells)} "
-                                       f"fields, the header {len(header)})", row=r, channel=c)
-            try:
-                x = float(cell)
-            except ValueError:
-                raise InputError(path, f"non-numeric value '{cell}' (expected a number)",
-                                 row=r, channel=c) from None
-            if not math.isfinite(x):
-                raise InputError(path, f"non-finite value '{cell}' (expected a finite number)",
-                                 row=r, channel=c)
-            values[c][r - 1] = x
-
-    t = values["time_s"]
-    dt = np.diff(t)
-    if (dt <= 0).any():
-        k = int(np.argmax(dt <= 0)) + 2  # 1-based data row of the later sample
-        raise InputError(path, f"time_s is not strictly increasing ({t[k - 2]:g} s then {t[k - 1]:g} s)",
-                         row=k, channel="time_s")
-    v = values[speed_col]
-    if (v < 0).any():
-        k = int(np.argmax(v < 0))
-        unit = "km/h" if speed_col == "speed_kmh" else "m/s"
-        raise InputError(path, f"negative speed {v[k]:g} {unit} (speeds must be >= 0; the trace "
-                               f"cannot reverse)", row=k + 1, channel=speed_col)
-    grade = values.get("grade")
-    if grade is not None and (np.abs(grade) > MAX_ABS_GRADE).any():
-        k = int(np.argmax(np.abs(grade) > MAX_ABS_GRADE))
-        raise InputError(path, f"grade {grade[k]:g} is steeper than +-{MAX_ABS_GRADE:g}; grade is "
-                               f"rise/run (0.05 = 5 %), not percent", row=k + 1, channel="grade")
-    speed_kmh = v * _KMH_PER_MPS if speed_col == "speed_mps" else v
+    t, speed_kmh, grade = read_cycle_table(path)
     stem = path.name[:-4] if path.name.lower().endswith(".csv") else path.name
-    return Cycle(name=name or stem, time_s=t - t[0], speed_kmh=speed_kmh, grade=grade, source=str(path))
+    return Cycle(name=name or stem, time_s=t, speed_kmh=speed_kmh, grade=grade, source=str(path))
 
 
 # -- registry ------------------------------------------------------------------------------
