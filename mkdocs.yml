@@ -8,10 +8,14 @@ theme:
   name: mkdocs
 nav:
   - Home: index.md
+  - Data contract: data-contract.md
+  - Input checks: inputs.md
   - Reduction: reduction.md
   - Points schema: points-schema.md
   - Maps: maps.md
   - Simulator: simulator.md
+  - Engine model: engine-model.md
+  - Virtual drum: virtual-drum.md
   - Sweeps: sweep.md
   - Readings of the paper: paper-readings.md
   - Validation: validation.md
