@@ -8,11 +8,13 @@ torque converter and the CVT, not from the trace. Each step of ``dt_s``:
 1. the driver turns the speed error into a demanded wheel force; the pedal is that force over the
    force available at full load (``benchkit.sim.physics.driver_force_n``);
 2. the ratio schedule gives the target CVT input speed from the vehicle speed and the throttle
-   opening alpha (Eq. 46, i = i(u_a, alpha)), hence the target ratio (Eq. 4, 16), approached at
-   the ratio-rate limit. The throttle is the controller's output of this step, which depends on
-   the ratio: benchkit breaks that algebraic loop as a TCU does, by reading the throttle of the
-   previous step (one step, 0.1 s, late). A schedule keyed by pedal is looked up with this step's
-   pedal;
+   opening alpha (Eq. 46, i = i(u_a, alpha)), hence the target ratio (Eq. 4, 16), which the
+   ratio follows first-order (``Driveline.ratio_time_constant_s``) within the ratio-rate limit.
+   The throttle is the controller's output of this step, which depends on the ratio: benchkit
+   breaks that algebraic loop as a TCU does, by reading the throttle of the previous step
+   through a first-order filter (``Driveline.throttle_filter_s``; unfiltered, the inertia torque
+   of a ratio change fed back into the throttle and the loop cycled at the rate limit). A
+   schedule keyed by pedal is looked up with this step's pedal;
 3. the throttle controller inverts the driveline for the demanded force (Eq. 1, 35, map loss)
    and clips the throttle to 0..100 %; closed throttle above the cut-off speed cuts fuel; the
    brake takes what the closed throttle cannot;
