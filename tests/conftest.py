@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import hashlib
+import os
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -16,6 +18,26 @@ from benchkit.virtual.rig import RigConfig, write_campaign
 SMALL = replace(RigConfig(), campaign="small", ratios=(1.05, 0.378), input_speeds_rpm=(1000.0, 2000.0),
                 input_torques_nm=(60.0, 160.0), input_equipment_speeds_rpm=(1000.0, 2000.0),
                 output_equipment_speeds_rpm=(200.0, 600.0, 1000.0), output_equipment_groups=3)
+
+
+class FaultyOs:
+    """Counts os.fsync/replace/rename/mkdir calls (``n``); the ``fail_at``-th raises ``err`` and
+    names itself in ``failed_op``. For the fault-injection loops of reduce, maps build and pipeline."""
+
+    def __init__(self, monkeypatch, fail_at=None, err=errno.ENOSPC):
+        self.n, self.fail_at, self.err, self.failed_op = 0, fail_at, err, None
+        for name in ("fsync", "replace", "rename", "mkdir"):
+            monkeypatch.setattr(os, name, self._wrap(name, getattr(os, name)))
+
+    def _wrap(self, name, orig):
+        def f(*a, **kw):
+            self.n += 1
+            if self.n == self.fail_at:
+                self.failed_op = name
+                raise OSError(self.err, os.strerror(self.err))
+            return orig(*a, **kw)
+
+        return f
 
 
 def tree_digest(folder: Path) -> str:

@@ -4,29 +4,12 @@ listed verifies, nothing half-written is left, and the next build writes the ver
 from __future__ import annotations
 
 import errno
-import os
 
 from benchkit.maps.artefact import list_versions, maps_dir, read_artefact
 from benchkit.maps.stage import build_campaign
+from conftest import FaultyOs
 
 from .synthetic import CAMPAIGN
-
-
-class _Faults:
-    def __init__(self, monkeypatch, fail_at=None, err=errno.ENOSPC):
-        self.n, self.fail_at, self.err, self.failed_op = 0, fail_at, err, None
-        for name in ("fsync", "replace", "rename", "mkdir"):
-            monkeypatch.setattr(os, name, self._wrap(name, getattr(os, name)))
-
-    def _wrap(self, name, orig):
-        def f(*a, **kw):
-            self.n += 1
-            if self.n == self.fail_at:
-                self.failed_op = name
-                raise OSError(self.err, os.strerror(self.err))
-            return orig(*a, **kw)
-
-        return f
 
 
 def test_a_failing_write_or_rename_at_any_step_of_a_build(processed_root, monkeypatch, tmp_path):
@@ -35,7 +18,7 @@ def test_a_failing_write_or_rename_at_any_step_of_a_build(processed_root, monkey
     probe = tmp_path / "probe"
     shutil.copytree(processed_root, probe)
     with monkeypatch.context() as m:
-        count = _Faults(m)
+        count = FaultyOs(m)
         assert build_campaign(probe, CAMPAIGN).written
     n_ops = count.n
     assert n_ops >= 6  # the version folder, two files (fsync, rename), the folder's rename
@@ -44,7 +27,7 @@ def test_a_failing_write_or_rename_at_any_step_of_a_build(processed_root, monkey
         root = tmp_path / f"k{k}"
         shutil.copytree(processed_root, root)
         with monkeypatch.context() as m:
-            fault = _Faults(m, fail_at=k, err=(errno.ENOSPC, errno.EROFS)[k % 2])
+            fault = FaultyOs(m, fail_at=k, err=(errno.ENOSPC, errno.EROFS)[k % 2])
             try:
                 build_campaign(root, CAMPAIGN)
                 ok = False

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import errno
 import json
-import os
 import shutil
 
 import pytest
@@ -15,24 +14,9 @@ from benchkit.io.fileset import read_consistent
 from benchkit.maps.artefact import list_versions, maps_dir, read_artefact
 from benchkit.pipeline.run import run_pipeline
 from benchkit.reduce.campaign import REDUCTION_SET
+from conftest import FaultyOs
 
 COND = (("eudc", "driver"),)
-
-
-class _Faults:
-    def __init__(self, monkeypatch, fail_at=None, err=errno.ENOSPC):
-        self.n, self.fail_at, self.err = 0, fail_at, err
-        for name in ("fsync", "replace", "rename", "mkdir"):
-            monkeypatch.setattr(os, name, self._wrap(getattr(os, name)))
-
-    def _wrap(self, orig):
-        def f(*a, **kw):
-            self.n += 1
-            if self.n == self.fail_at:
-                raise OSError(self.err, os.strerror(self.err))
-            return orig(*a, **kw)
-
-        return f
 
 
 def _points_sha(p):
@@ -67,7 +51,7 @@ def test_a_failing_write_or_rename_at_any_step_of_a_pipeline_run(small_master, t
     probe = tmp_path / "probe"
     shutil.copytree(base, probe)
     with monkeypatch.context() as m:
-        count = _Faults(m)
+        count = FaultyOs(m)
         assert run_pipeline(raw, probe, conditions=COND, backend=InProcessBackend()).errors == []
     new, n_ops = _points_sha(probe), count.n
     assert new not in (None, old) and n_ops >= 30
@@ -75,7 +59,7 @@ def test_a_failing_write_or_rename_at_any_step_of_a_pipeline_run(small_master, t
         p = tmp_path / f"k{k}"
         shutil.copytree(base, p)
         with monkeypatch.context() as m:
-            _Faults(m, fail_at=k, err=(errno.ENOSPC, errno.EROFS)[k % 2])
+            FaultyOs(m, fail_at=k, err=(errno.ENOSPC, errno.EROFS)[k % 2])
             try:
                 run_pipeline(raw, p, conditions=COND, backend=InProcessBackend())
             except OSError:

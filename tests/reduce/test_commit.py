@@ -17,6 +17,7 @@ from typer.testing import CliRunner
 from benchkit.cli import app
 from benchkit.io.fileset import STAGE, read_consistent
 from benchkit.reduce.campaign import REDUCTION_SET, ReduceSettings, reduce_campaign
+from conftest import FaultyOs
 
 SET_FILES = ("points.parquet", "runs.parquet", "reduction.json")
 DROPPED = "runs/cvt_r1.050_n2000_t160_rep2.csv"
@@ -62,26 +63,6 @@ def test_rerun_that_excludes_more_than_the_share_keeps_the_previous_outputs(smal
     assert _digest(out / "small") != before
 
 
-class _Faults:
-    """Counts os.fsync/replace/rename/mkdir calls; the ``fail_at``-th raises ``err``."""
-
-    def __init__(self, monkeypatch, fail_at=None, err=errno.ENOSPC):
-        self.n, self.fail_at, self.err, self.failed_op = 0, fail_at, err, None
-        for name in ("fsync", "replace", "rename", "mkdir"):
-            orig = getattr(os, name)
-            monkeypatch.setattr(os, name, self._wrap(name, orig))
-
-    def _wrap(self, name, orig):
-        def f(*a, **kw):
-            self.n += 1
-            if self.n == self.fail_at:
-                self.failed_op = name
-                raise OSError(self.err, os.strerror(self.err))
-            return orig(*a, **kw)
-
-        return f
-
-
 def _points_sha(folder):
     meta = read_consistent(folder, "reduction.json", REDUCTION_SET)
     return None if meta is None else meta["points_sha256"]
@@ -97,7 +78,7 @@ def test_a_failing_write_or_rename_at_any_step_leaves_old_or_new(small_campaign,
     probe = tmp_path / "probe"
     shutil.copytree(base, probe)
     with monkeypatch.context() as m:
-        counter = _Faults(m)
+        counter = FaultyOs(m)
         assert reduce_campaign(small_campaign, probe, settings).error is None
     new, n_ops = _points_sha(probe / "small"), counter.n
     assert new != old and n_ops >= 12  # 3 staged files, 3 renames into place, their fsyncs and mkdirs
@@ -107,7 +88,7 @@ def test_a_failing_write_or_rename_at_any_step_leaves_old_or_new(small_campaign,
         shutil.copytree(base, out)
         err = (errno.ENOSPC, errno.EROFS)[k % 2]
         with monkeypatch.context() as m:
-            fault = _Faults(m, fail_at=k, err=err)
+            fault = FaultyOs(m, fail_at=k, err=err)
             res = reduce_campaign(small_campaign, out, settings)  # never raises
         failed.setdefault(fault.failed_op, []).append(res.error is not None)
         if fault.failed_op == "replace":  # a rename that fails is always reported

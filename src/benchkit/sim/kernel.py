@@ -87,6 +87,7 @@ from benchkit.sim.physics import (
     cvt_loss_nm,
     driver_force_n,
     engine_torque_nm,
+    force_available_n,
     fuel_rate_gps,
     interp1,
     oil_step_c,
@@ -126,8 +127,6 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
     r_lo, r_hi, blend, n_scale = par[q, P_RATIO_MIN], par[q, P_RATIO_MAX], par[q, P_BLEND], par[q, P_SCHEDULE_SCALE]
     f0, f1, f2 = par[q, P_F0], par[q, P_F1], par[q, P_F2]
     m_out = mass + (veh.j_cvt_output_kgm2 * i0 ** 2 + veh.n_wheels * veh.j_wheel_kgm2) / r ** 2  # Eq. 24, 35
-    f_full_power = veh.peak_power_w * 0.9  # the pedal's scale: 90 % of peak power over speed ...
-    f_full_torque = veh.peak_torque_nm * r_hi * i0 / r  # ... capped by peak torque in the lowest ratio
     oil_on = oil.enabled != 0.0
     oil_k = oil.loss_per_k if oil_on else 0.0
     oil_c = oil.initial_c if oil_on else math.nan
@@ -161,7 +160,7 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
                                                  drv.force_rate_n_per_s, integral, last_f, first, v, v_ref_all[k],
                                                  v_ahead_all[k], ff, m_eff, dt)
         first = False
-        f_avail = min(f_full_power / max(v, 1.0), f_full_torque)
+        f_avail = force_available_n(veh.peak_power_w, veh.peak_torque_nm, r_hi, i0, r, v)
         pedal = min(100.0, max(0.0, 100.0 * f_dem / f_avail))
         # --- ratio schedule i(u_a, alpha) (Eq. 46, 4, 16): the TCU's filtered throttle of the last
         # step, the ratio following its target first-order, rate limited

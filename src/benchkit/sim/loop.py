@@ -20,7 +20,7 @@ from benchkit.sim.kernel_inputs import OUT, SERIES
 from benchkit.sim.model import Driveline
 
 __all__ = ["AUDIT", "IMPLEMENTATIONS", "MAX_DT_S", "SERIES", "SimResult", "audit_from_kernel", "audit_residual",
-           "reference_arrays", "simulate", "tolerance_band", "trace_deviation", "trace_from_kernel"]
+           "reference_arrays", "simulate", "tolerance_band", "trace_from_kernel"]
 
 #: largest stable time step [s] (at 1 s the idle controller overshoots; seen on UDDS at 518 s)
 MAX_DT_S = 0.1
@@ -79,16 +79,6 @@ def tolerance_band(v_ref_kmh: np.ndarray, dt: float, tol_kmh: float = 2.0, tol_s
             maximum_filter1d(v, 2 * k + 1, mode="nearest") + tol_kmh)
 
 
-def trace_deviation(t: np.ndarray, v: np.ndarray, v_ref: np.ndarray, tol_kmh: float = 2.0, tol_s: float = 1.0) -> dict:
-    """NEDC-style tolerance: speed within ``tol_kmh`` of the trace at some time within ``tol_s``."""
-    lo, hi = tolerance_band(v_ref, float(t[1] - t[0]), tol_kmh, tol_s)
-    dt = float(t[1] - t[0])
-    outside = (v < lo) | (v > hi)
-    return {"max_abs_deviation_kmh": float(np.max(np.abs(v - v_ref))),
-            "rms_deviation_kmh": float(np.sqrt(np.mean((v - v_ref) ** 2))),
-            "seconds_outside_tolerance": float(outside.sum() * dt), "within_tolerance": bool(not outside.any())}
-
-
 #: how :func:`simulate` runs the kernel: compiled by numba, or the same source as plain Python
 IMPLEMENTATIONS = ("compiled", "python")
 
@@ -129,7 +119,8 @@ def audit_from_kernel(o: np.ndarray) -> dict:
 
 
 def trace_from_kernel(o: np.ndarray, dt_s: float, n_steps: int) -> dict:
-    """The trace deviation (as :func:`trace_deviation`) from one row of the kernel's output."""
+    """The trace deviation from one row of the kernel's output: max and RMS |v - v_ref| [km/h], the
+    time outside the NEDC-style band (:func:`tolerance_band`) [s]."""
     a = dict(zip(OUT, (float(x) for x in o)))
     return {"max_abs_deviation_kmh": a["max_abs_deviation_kmh"],
             "rms_deviation_kmh": math.sqrt(a["sum_sq_deviation_kmh2"] / n_steps),
@@ -137,8 +128,7 @@ def trace_from_kernel(o: np.ndarray, dt_s: float, n_steps: int) -> dict:
             "within_tolerance": a["steps_outside_tolerance"] == 0}
 
 
-def _result(m: Driveline, cycle: Cycle, mode: str, series: pd.DataFrame, audit: dict,
-            trace: dict | None = None) -> SimResult:
+def _result(m: Driveline, cycle: Cycle, mode: str, series: pd.DataFrame, audit: dict, trace: dict) -> SimResult:
     t = series["time_s"].to_numpy()
     v = series["vehicle_speed_kmh"].to_numpy()
     cum = series["fuel_cumulative_l"].to_numpy()
@@ -151,8 +141,6 @@ def _result(m: Driveline, cycle: Cycle, mode: str, series: pd.DataFrame, audit: 
         c = cum[sel]
         f = float(c[-1] - c[0]) if len(c) else 0.0
         phases[name] = 100.0 * f / d if d > 0 else math.nan
-    if trace is None:
-        trace = trace_deviation(t, v, series["target_speed_kmh"].to_numpy())
     return SimResult(condition=cycle.name, mode=mode, fuel_l=fuel_l, distance_km=dist_km,
                      l_per_100km=100.0 * fuel_l / dist_km if dist_km > 0 else math.nan, phases=phases,
                      trace=trace, audit=audit, series=series)

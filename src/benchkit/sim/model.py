@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+from benchkit.jit import python
+from benchkit.sim import physics
 from benchkit.sim.engine import RPM_TO_RADS, Engine
 from benchkit.sim.oil import ThermalOil
 from benchkit.sim.road import RoadLoad
@@ -92,6 +94,6 @@ class Driveline:
 
     def force_available_n(self, v_mps: float) -> float:
         """Wheel force at full pedal [N]: the driver's and the variogram's pedal scale
-        (90 % of peak power over speed, capped by peak torque in the lowest ratio)."""
-        return min(self.peak_power_w() * 0.9 / max(v_mps, 1.0),
-                   self.peak_torque_nm() * self.ratio_max * self.final_drive_ratio / self.wheel_radius_m)
+        (``benchkit.sim.physics.force_available_n``)."""
+        return float(python(physics.force_available_n)(self.peak_power_w(), self.peak_torque_nm(), self.ratio_max,
+                                                       self.final_drive_ratio, self.wheel_radius_m, float(v_mps)))

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from benchkit.jit import jit
-from benchkit.maps.rules import bisect_left, bisect_right, map_loss_nm  # noqa: F401 - one source
+from benchkit.maps.rules import bisect_right, map_loss_nm
 
 #: gravity [m/s²], as the paper uses
 G_MPS2 = 9.8
@@ -59,6 +59,13 @@ def road_force_n(f0_n, f1_n_per_kmh, f2_n_per_kmh2, speed_mps, grade, mass_kg):
     if speed_mps <= 0.0:
         f = 0.0
     return f + G_MPS2 * mass_kg * grade  # Eq. 30
+
+
+@jit
+def force_available_n(peak_power_w, peak_torque_nm, ratio_max, final_drive, wheel_radius_m, speed_mps):
+    """Wheel force at full load [N], the scale of the driver's pedal: 90 % of peak power over speed,
+    capped by peak torque in the largest ratio."""
+    return min(peak_power_w * 0.9 / max(speed_mps, 1.0), peak_torque_nm * ratio_max * final_drive / wheel_radius_m)
 
 
 @jit

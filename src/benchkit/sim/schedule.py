@@ -53,13 +53,6 @@ class SpeedSchedule:
         return pd.DataFrame(rows, columns=["vehicle_speed_kmh", self.axis, "input_speed_rpm"])
 
 
-def ratio_for_speed(input_speed_rpm: float, v_kmh: float, wheel_radius_m: float, final_drive: float,
-                    ratio_min: float, ratio_max: float) -> float:
-    """CVT ratio that turns the input at ``input_speed_rpm`` at ``v_kmh`` (Eq. 4, i_TC = 1), in range (Eq. 16)."""
-    return float(python(physics.ratio_for_speed)(float(input_speed_rpm), float(v_kmh), float(wheel_radius_m),
-                                         float(final_drive), float(ratio_min), float(ratio_max)))
-
-
 def read_schedule_csv(path: str | Path) -> SpeedSchedule:
     """A schedule CSV (``benchkit.io.tables.read_schedule_table``) as a :class:`SpeedSchedule`."""
     t = read_schedule_table(path)
