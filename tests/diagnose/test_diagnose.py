@@ -37,19 +37,28 @@ def _run(tmp_path, lookups, seed: int, **effects):
 # (effect, size, seed): two sizes or seeds each; sizes chosen so the effect is a few % of fuel
 CASES = [("engine_map", 0.04, 1), ("engine_map", 0.08, 2), ("road_load", 0.06, 3), ("road_load", 0.10, 4),
          ("ratio_tracking", 0.10, 5), ("ratio_tracking", 0.18, 6), ("oil_temperature", 8.0, 7),
-         # named right, but the extension does not halve the held-out error: benchkit's oil model
-         # warms the oil too slowly on NEDC (74 -> 81 °C at a quarter of the cycle, the drum's car
-         # 74 -> 89 °C) and its law scales with the map's whole loss where the oil acts on the drag
-         # (held-out max 4.57 % -> 3.03 %, needs <= 2.29 %). strict: passing it fails, so the
-         # marker goes when the model is fixed
-         pytest.param("oil_temperature", 12.0, 8, marks=pytest.mark.xfail(
-             strict=True, reason="oil model too slow on NEDC; the gain is not halved (known, open)")),
+         # the oil extension fits benchkit's oil model to the training tests' logged oil temperatures
+         # and acts on the map's no-load loss; with the default oil model and a law on the whole
+         # loss the held-out max at size 12 went only 4.57 % -> 3.03 %
+         ("oil_temperature", 12.0, 8),
          ("speed_interpolation", 40.0, 9), ("speed_interpolation", 60.0, 10)]
 
 
 @pytest.mark.parametrize("effect, size, seed", CASES)
-def test_hidden_effect_is_named_and_the_extension_gains(effect, size, seed, tmp_path, lookups):
+def test_hidden_effect_is_named_and_the_extension_gains(effect, size, seed, tmp_path, lookups, monkeypatch):
+    import benchkit.diagnose.run as run
+
+    fitted_on: list[str] = []  # the logs the oil model is fitted to: training tests only
+
+    def spy(dl, logs):
+        fitted_on.extend(log.file for log in logs)
+        return fit(dl, logs)
+
+    fit = run.fit_thermal_oil
+    monkeypatch.setattr(run, "fit_thermal_oil", spy)
     dg, size_pct = _run(tmp_path, lookups, seed, **{effect: size})
+    held = {c["file"] for c in dg.conditions if c["held_out"]}
+    assert bool(fitted_on) == (effect == "oil_temperature") and not held & set(fitted_on)
     # named alone: a second, spurious cause absorbing part of the effect would fail too
     assert dg.causes_ranked == [effect], [(t.cause, t.share_abs_pct, t.selected, t.p_holm) for t in dg.tests]
     if size_pct >= 3.0:
@@ -116,7 +125,8 @@ def test_selection_edge_cases_do_not_fail():
     n = 600
     u = np.concatenate([np.full(n // 2, 60.0), np.linspace(30, 90, n // 2)])
     oil = np.linspace(80, 100, n)
-    s = pd.DataFrame({"speed_kmh": u, "gear_m": np.full(n, 0.2), "map_loss_nm": np.full(n, 8.0), "oil_temp_c": oil,
+    s = pd.DataFrame({"speed_kmh": u, "gear_m": np.full(n, 0.2), "map_loss_nm": np.full(n, 8.0),
+                      "map_no_load_loss_nm": np.full(n, 8.0), "oil_temp_c": oil,
                       "interp_minus_piecewise_nm": rng.normal(0, 0.3, n), "torque_residual_nm": 0.25 * 8.0 * (oil - 80.0) + rng.normal(0, 0.5, n),
                       "dfuel_dtorque_lph_per_nm": np.full(n, 0.02), "fuel_rate_lph": np.full(n, 4.0),
                       "engine_torque_nm": np.full(n, 60.0), "fuel_residual_rel": np.zeros(n),

@@ -106,7 +106,7 @@ def test_build_car_wires_the_attributes():
 
 def test_paper_car_scaled_engine_unchanged():
     """The preset built by the car builder is the car of the preset's table (and of the former builder)."""
-    dl = paper_car(loss)
+    dl = paper_car(loss, engine="scaled-advisor")
     p = PAPER_CAR
     assert dl.mass_kg == p["curb_mass_kg"] + p["payload_kg"] and (dl.ratio_min, dl.ratio_max) == (0.378, 2.631)
     assert (dl.road.f0_n, dl.road.f2_n_per_kmh2) == (144.2, 0.0371)
@@ -130,11 +130,12 @@ def test_paper_car_with_the_engine_model():
 
 
 def test_paper_car_with_the_epa_refitted_engine_model():
-    """willans-epa: the same engine with eta_i 0.433 instead of 0.369: fuel x 0.369 / 0.433."""
+    """willans-epa, the default: the same engine with eta_i 0.437 instead of 0.369: fuel x 0.369 / 0.437."""
     a = paper_car(loss, engine="willans").engine
-    b = paper_car(loss, engine="willans-epa").engine
+    b = paper_car(loss).engine
+    assert paper_car(loss).notes["engine_option"] == "willans-epa"
     assert b.max_torque_nm == a.max_torque_nm and b.motoring_torque_nm == a.motoring_torque_nm
-    np.testing.assert_allclose(b.fuel_g_per_s, np.asarray(a.fuel_g_per_s) * 0.369 / 0.433, rtol=1e-12)
+    np.testing.assert_allclose(b.fuel_g_per_s, np.asarray(a.fuel_g_per_s) * 0.369 / 0.437, rtol=1e-12)
 
 
 def test_written_vehicle_json_carries_the_engine_model(tmp_path):

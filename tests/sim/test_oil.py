@@ -75,3 +75,42 @@ def test_converter_slip_heat_warms_the_oil(car, implementation):
     heat_in = oil.heat_capacity_j_per_k * (theta[-1] - theta[0]) - exchanged
     assert r.audit["tc_loss_j"] > 0.3 * r.audit["cvt_loss_j"]  # the check has something to see
     assert heat_in == pytest.approx(r.audit["cvt_loss_j"] + r.audit["tc_loss_j"], rel=0.01)
+
+
+def test_the_air_stream_cools_with_the_vehicle_speed(car, implementation):
+    """G_a = G_cooler + g_u u: one step of the recorded temperature, written from the equation."""
+    oil = ThermalOil(initial_c=85.0, cooler_w_per_k_per_kmh=0.3)
+    r = simulate(replace(car, oil=oil), get_cycle("const90"), "cruise", implementation=implementation)
+    s = r.series
+    theta, u = s["oil_temp_c"].to_numpy(), s["vehicle_speed_kmh"].to_numpy()
+    k = int(np.flatnonzero(u > 80.0)[5])
+    w_p = s["cvt_input_speed_rpm"].to_numpy() * np.pi / 30.0
+    p_loss = s["cvt_loss_nm"].iloc[k] * 0.5 * (w_p[k] + w_p[k + 1])
+    g_a = oil.cooler_w_per_k + 0.3 * u[k]  # the step uses the speed at its start
+    q = p_loss + oil.warmer_w_per_k * (oil.coolant_c - theta[k]) - g_a * (theta[k] - oil.ambient_c)
+    assert theta[k + 1] == pytest.approx(theta[k] + 0.1 * q / oil.heat_capacity_j_per_k, abs=2e-3)
+    still = simulate(replace(car, oil=replace(oil, cooler_w_per_k_per_kmh=0.0)), get_cycle("const90"), "cruise",
+                     implementation=implementation)
+    assert still.series["oil_temp_c"].iloc[-1] > theta[-1] + 1.0  # the air stream's 27 W/K at 90 km/h
+
+
+def test_no_load_oil_law_acts_on_the_maps_zero_torque_loss(car, sim_maps, implementation):
+    """``no_load``: loss + k (oil - 80) L0(i, n), L0 the line through the map's two lowest grid
+    torques at 0 N·m; checked against the map's table at a grid node and along a run."""
+    look = car.cvt_loss.__self__
+    t1, t2 = float(sim_maps.torques_nm[0]), float(sim_maps.torques_nm[1])
+    i, n = float(sim_maps.ratios[3]), float(sim_maps.speeds_rpm[2])  # a grid node: the lookup is the table
+    l1, l2 = look.torque_loss_nm(i, n, t1), look.torque_loss_nm(i, n, t2)
+    assert float(look.no_load_loss_nm(i, n)) == pytest.approx(l1 - t1 * (l2 - l1) / (t2 - t1), rel=1e-12)
+    assert l1 - t1 * (l2 - l1) / (t2 - t1) > 0.3 * l1  # drag and pump: most of the low-torque loss
+    # in a run at a fixed oil temperature (a very large heat capacity holds it at 95 °C), at the
+    # first moving step (converter open: the recorded input torque is the one the loss used)
+    law = {"oil_loss_per_k": -0.02, "oil_loss_ref_c": 80.0, "oil_loss_law": "no_load"}
+    held = ThermalOil(initial_c=95.0, heat_capacity_j_per_k=1e15)
+    s = simulate(replace(car, oil=held, **law), get_cycle("hwfet"), "driver", implementation=implementation).series
+    k = int(np.flatnonzero(s["cvt_input_torque_nm"].abs() > 5)[0])
+    r_k, n_k, t_k = s["ratio"].iloc[k], s["cvt_input_speed_rpm"].iloc[k], s["cvt_input_torque_nm"].iloc[k]
+    want = look.torque_loss_nm(r_k, n_k, t_k) - 0.02 * 15.0 * float(look.no_load_loss_nm(r_k, n_k))
+    assert s["cvt_loss_nm"].iloc[k] == pytest.approx(want, rel=1e-9)
+    with pytest.raises(ValueError, match="oil_loss_law"):
+        replace(car, oil=held, oil_loss_per_k=0.01, oil_loss_law="viscous")

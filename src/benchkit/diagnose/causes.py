@@ -177,9 +177,29 @@ def _per_test_share(part_lph: np.ndarray, groups: np.ndarray, fuel_total: float)
     return 100.0 * float(per.sum()) / fuel_total, 100.0 * float(per.abs().sum()) / fuel_total
 
 
-def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTest]:
+def _torque_design(s: pd.DataFrame, oil_loss: str = "map_loss_nm") -> np.ndarray:
+    """The torque causes' covariates (``TORQUE_COLUMNS``): gear x (1, u²), ``oil_loss`` x (oil - 80 °C),
+    interpolated - piecewise loss."""
     u, g = s["speed_kmh"].to_numpy(), s["gear_m"].to_numpy()
-    x = np.column_stack([g, g * u * u, s["map_loss_nm"] * (s["oil_temp_c"] - 80.0), s["interp_minus_piecewise_nm"]])
+    return np.column_stack([g, g * u * u, s[oil_loss] * (s["oil_temp_c"] - 80.0), s["interp_minus_piecewise_nm"]])
+
+
+def no_load_oil_coefficient(s: pd.DataFrame, causes: list[str]) -> float:
+    """k [1/K] of the extension's ``no_load`` oil law, loss + k (oil - 80 °C) L0(i, n), fitted on the
+    samples ``s`` jointly with the other named torque ``causes``: the cause test judges the oil by the
+    map's whole loss (what tells it apart from the others best), while the oil acts on the drag and
+    pump losses, which do not depend on the torque (L0, the map's no-load loss)."""
+    x = _torque_design(s, "map_no_load_loss_nm")
+    cols = sorted(k for c in causes if c in TORQUE_COLUMNS for k in TORQUE_COLUMNS[c])
+    oil = TORQUE_COLUMNS["oil_temperature"][0]
+    if oil not in cols:
+        cols.append(oil)
+    b, *_ = np.linalg.lstsq(x[:, cols], s["torque_residual_nm"].to_numpy(), rcond=None)
+    return float(b[cols.index(oil)])
+
+
+def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTest]:
+    x = _torque_design(s)
     y = s["torque_residual_nm"].to_numpy()
     w = s["dfuel_dtorque_lph_per_nm"].to_numpy()
     groups = s["test"].to_numpy()

@@ -66,12 +66,32 @@ def _ratio(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
                                               axis=s.axis))
 
 
-@register("oil_temperature", lambda e: f"CVT loss x (1 {e['loss_change_per_k']:+.4f} (oil - 80 C)) with benchkit's "
-                                        "oil-temperature model, started at each test's measured oil temperature")
+def _oil_text(e: dict) -> str:
+    text = f"CVT loss + {e['no_load_change_per_k']:+.4f} (oil - 80 C) x the map's no-load loss, with benchkit's oil model"
+    if "oil_heat_capacity_j_per_k" in e:
+        text += (f" fitted to the training tests' oil temperatures (C {e['oil_heat_capacity_j_per_k']:.0f} J/K, "
+                 f"cooler {e['oil_cooler_w_per_k']:.0f} W/K + {e['oil_cooler_w_per_k_per_kmh']:.2f} W/K per km/h; "
+                 f"rms {e['oil_fit_rms_k']:.1f} K)")
+    return text + ", started at each test's measured oil temperature"
+
+
+def oil_law(dl: Driveline, e: dict) -> Driveline:
+    """``dl`` with the kernel's no-load oil law, loss + k (oil - 80 °C) L0(i, n), k =
+    ``e["no_load_change_per_k"]`` (``causes.no_load_oil_coefficient``), and the oil model of ``e``
+    (fitted on the training tests, ``diagnose.oil_fit``; else benchkit's defaults)."""
+    oil = ThermalOil()
+    if "oil_heat_capacity_j_per_k" in e:
+        oil = ThermalOil(heat_capacity_j_per_k=e["oil_heat_capacity_j_per_k"], cooler_w_per_k=e["oil_cooler_w_per_k"],
+                         cooler_w_per_k_per_kmh=e["oil_cooler_w_per_k_per_kmh"])
+    return replace(dl, oil=oil, oil_loss_per_k=float(e["no_load_change_per_k"]),
+                   oil_loss_ref_c=80.0, oil_loss_law="no_load")
+
+
+@register("oil_temperature", _oil_text)
 def _oil(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
-    # the kernel's oil law: loss x max(0, 1 + k (oil - 80 °C)) along benchkit's oil model
-    return replace(dl, oil=ThermalOil(initial_c=float(log.channels["oil_temp_c"][0])),
-                   oil_loss_per_k=float(e["loss_change_per_k"]), oil_loss_ref_c=80.0)
+    out = oil_law(dl, e)
+    assert out.oil is not None
+    return replace(out, oil=replace(out.oil, initial_c=float(log.channels["oil_temp_c"][0])))
 
 
 @register("speed_interpolation", lambda e: f"CVT loss varying across speed: piecewise map + {e['weight']:.3g} x "

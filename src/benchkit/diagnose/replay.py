@@ -38,6 +38,17 @@ def _smooth(x: np.ndarray, k: int) -> np.ndarray:
     return np.convolve(np.pad(x, k // 2, mode="edge"), kernel, mode="valid")[: len(x)]
 
 
+def _no_load_loss(dl: Driveline, ratio: np.ndarray, n_e: np.ndarray) -> np.ndarray:
+    """The driveline's CVT loss at zero input torque [N·m] (the drag and pump losses), from its
+    map (``MapLookup.no_load_loss_nm``). The diagnosis runs on a map lookup (the simulator's
+    kernel needs one too); any other loss is refused."""
+    owner = getattr(dl.cvt_loss, "__self__", None)
+    if owner is None or not hasattr(owner, "no_load_loss_nm"):
+        raise ValueError("the diagnosis needs the CVT loss as a map lookup (benchkit.maps.MapLookup), "
+                         f"got {dl.cvt_loss!r}")
+    return np.asarray(owner.no_load_loss_nm(ratio, n_e), dtype=float)
+
+
 def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     """Per-sample residuals and covariates of one test (see module docstring)."""
     ch = log.channels
@@ -70,6 +81,7 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
             break
     loss_pw = t_in - t_out
     loss_int = np.asarray(loss_interp(ratio, n_e, t_in), dtype=float)
+    loss_no_load = _no_load_loss(dl, ratio, n_e)
     acc = np.interp(n_e, [x for x, _ in eng.accessory], [y for _, y in eng.accessory])
     t_model = t_shaft + loss_pw + acc
     zf = np.asarray(eng.fuel_g_per_s)
@@ -91,7 +103,8 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     df = pd.DataFrame({
         "time_s": t, "speed_kmh": v * 3.6, "ratio": ratio, "engine_speed_rpm": n_e, "engine_torque_nm": t_e,
         "oil_temp_c": ch["oil_temp_c"], "fuel_rate_lph": ch["fuel_rate_lph"], "pedal_pct": pedal,
-        "cvt_input_torque_nm": t_in, "map_loss_nm": loss_pw, "interp_minus_piecewise_nm": loss_int - loss_pw,
+        "cvt_input_torque_nm": t_in, "map_loss_nm": loss_pw, "map_no_load_loss_nm": loss_no_load,
+        "interp_minus_piecewise_nm": loss_int - loss_pw,
         "torque_model_nm": t_model, "torque_residual_nm": t_e - t_model,
         "gear_m": r / (ratio * i0),  # wheel force [N] -> torque at the engine [N·m]
         "fuel_model_lph": fuel_model_gps * to_lph, "fuel_residual_rel": ch["fuel_rate_lph"] / (fuel_model_gps * to_lph) - 1.0,

@@ -12,9 +12,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from benchkit.diagnose.causes import CAUSES, CauseTest, name_cause, test_causes
+from benchkit.diagnose.causes import CAUSES, CauseTest, name_cause, no_load_oil_coefficient, test_causes
 from benchkit.diagnose.consistency import throttle_torque_check
-from benchkit.diagnose.extensions import EXTENSIONS, extend
+from benchkit.diagnose.extensions import EXTENSIONS, extend, oil_law
+from benchkit.diagnose.oil_fit import fit_thermal_oil
 from benchkit.diagnose.replay import replay
 from benchkit.io.drum import DrumFolder, DrumLog, read_drum_folder
 from benchkit.sim.build import driveline_from_vehicle
@@ -92,6 +93,13 @@ def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagn
         top = named[0]
         evidence = (f"{top.statistic}: Holm-adjusted p = {top.p_holm:.2g}, {top.share_abs_pct:.2f} % of fuel on the "
                     f"training tests; effect {', '.join(f'{k} = {v:.4g}' for k, v in top.effect.items())}")
+        for c in named:
+            if c.cause == "oil_temperature":  # the no-load law's k; the oil's warming, from the training logs
+                c.effect["no_load_change_per_k"] = no_load_oil_coefficient(samples, [n.cause for n in named])
+                oil, rms_k = fit_thermal_oil(oil_law(dl, c.effect), train)
+                c.effect.update({"oil_heat_capacity_j_per_k": oil.heat_capacity_j_per_k,
+                                 "oil_cooler_w_per_k": oil.cooler_w_per_k,
+                                 "oil_cooler_w_per_k_per_kmh": oil.cooler_w_per_k_per_kmh, "oil_fit_rms_k": rms_k})
         ext_text = "; ".join(EXTENSIONS[c.cause].describe(c.effect) for c in named)
         ctx = {"loss_interpolated": lookup_interpolated}
         for t in d.tests:

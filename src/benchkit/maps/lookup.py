@@ -251,6 +251,17 @@ class MapLookup:
             return self._loss_scalar(float(ratio), float(input_speed_rpm), float(input_torque_nm))
         return self._loss_array(ratio, input_speed_rpm, input_torque_nm)
 
+    def no_load_loss_nm(self, ratio, input_speed_rpm):
+        """The map's loss at zero input torque [N·m] (``rules.no_load_line_nm``): the line through
+        the losses at its two lowest grid torques, extrapolated to 0 N·m; an estimate of the drag
+        and pump losses. Arrays broadcast; returns an ndarray."""
+        ratio, speed = np.broadcast_arrays(np.asarray(ratio, dtype=float), np.asarray(input_speed_rpm, dtype=float))
+        t1, t2 = float(self.tq[0]), float(self.tq[1])
+        l1 = np.asarray(self.torque_loss_nm(ratio, speed, np.full(ratio.shape, t1)), dtype=float)
+        l2 = np.asarray(self.torque_loss_nm(ratio, speed, np.full(ratio.shape, t2)), dtype=float)
+        line = python(rules.no_load_line_nm)
+        return np.array([line(a, b, t1, t2) for a, b in zip(l1.ravel(), l2.ravel())]).reshape(ratio.shape)
+
     def efficiency(self, ratio, input_speed_rpm, input_torque_nm):
         """CVT efficiency eta(i, n_p, T_in) = 1 - T_loss / |T_in| (Eq. 44).
 

@@ -149,3 +149,11 @@ def speed_weights_many(rule, speeds, edges, speed_rpm):
     for k in range(n):
         s0[k], s1[k], w[k] = speed_weights(rule, speeds, edges, speed_rpm[k])
     return s0, s1, w
+
+
+@jit(inline=True)
+def no_load_line_nm(loss_1_nm, loss_2_nm, torque_1_nm, torque_2_nm):
+    """The loss at zero input torque [N·m] from the losses at the map's two lowest grid torques:
+    their line extrapolated to 0 N·m, at least 0. It estimates the drag and pump losses, which do
+    not depend on the torque (the map's rule 4 instead takes the loss to 0 with the torque)."""
+    return max(loss_1_nm - torque_1_nm * (loss_2_nm - loss_1_nm) / (torque_2_nm - torque_1_nm), 0.0)

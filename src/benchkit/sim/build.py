@@ -52,7 +52,7 @@ def driveline_from_vehicle(spec: VehicleSpec, base_dir: str | Path, cvt_loss: Cv
 
 
 #: the vehicle presets benchkit bundles: name -> the ``paper_car`` engine option
-PRESETS = {"paper-car": "scaled-advisor", "paper-car-willans": "willans", "paper-car-willans-epa": "willans-epa"}
+PRESETS = {"paper-car": "willans-epa", "paper-car-willans": "willans", "paper-car-scaled-advisor": "scaled-advisor"}
 
 
 def build_driveline(preset: str | None, vehicle: str | Path | None, cvt_loss: CvtLoss,

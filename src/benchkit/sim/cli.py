@@ -31,9 +31,10 @@ def register(app: typer.Typer) -> None:
 def forecast_cmd(
     condition: str = typer.Argument("nedc", help="Cycle name (nedc, udc, eudc, hwfet, udds, ftp75, us06, wltc, const<v>) or a CSV."),
     mode: DriverMode = typer.Option("driver", "--mode", help="Driver model: driver (human-like) or cruise (tight)."),
-    preset: Optional[str] = typer.Option(None, "--preset", help="Vehicle preset: paper-car (the default; the 1.9 L map scaled to 249 kW), "
-                                          "paper-car-willans or paper-car-willans-epa (benchkit's engine model, "
-                                          "docs/engine-model.md)."),
+    preset: Optional[str] = typer.Option(None, "--preset", help="Vehicle preset: paper-car (the default: benchkit's engine "
+                                          "model of a 3.5 L V6, efficiency fitted on the EPA fleet), paper-car-willans "
+                                          "(the same, coefficients of the 1991 Saturn map) or paper-car-scaled-advisor "
+                                          "(the Saturn 1.9 L map scaled to 249 kW); docs/engine-model.md."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="vehicle.json (data contract section 3) instead of a preset."),
     schedule: Optional[Path] = typer.Option(None, "--schedule", help="Ratio schedule CSV (vehicle_speed_kmh, throttle_pct, input_speed_rpm)."),
     processed: Path = PROCESSED,

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from benchkit.sim import physics
 from benchkit.sim.cycles import Cycle
 from benchkit.sim.driver import get_driver
 from benchkit.sim.kernel_inputs import (
@@ -150,11 +151,12 @@ def model_inputs(m: Driveline, mode: str) -> tuple:
                      f(s.input_speed_rpm, dtype=float), s.axis == "pedal_pct")
     o = m.oil
     if o is None:
-        oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0)
+        oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0, 0.0, 0.0)
     else:
         oil = OilIn(1.0, float(o.initial_c), float(o.heat_capacity_j_per_k), float(o.warmer_w_per_k),
                     float(o.coolant_c), float(o.cooler_w_per_k), float(o.cooler_open_w_per_k), float(o.thermostat_c),
-                    float(o.ambient_c), float(m.oil_loss_per_k), float(m.oil_loss_ref_c))
+                    float(o.ambient_c), float(m.oil_loss_per_k), float(m.oil_loss_ref_c),
+                    physics.OIL_LAWS[m.oil_loss_law], float(o.cooler_w_per_k_per_kmh))
     return veh, drv, eng, tcv, sch, oil
 
 
@@ -249,5 +251,5 @@ def warm_up() -> None:
     sch = ScheduleIn(np.array([0.0, 100.0]), np.array([0.0, 100.0]), grid * 1500.0, False)
     mp = MapIn(0, np.array([2000.0]), np.zeros(0), np.array([0.5, 2.5]), np.array([10.0, 100.0]),
                np.ones((3, 1, 2, 2)), np.zeros((3, 1, 2)), np.full((3, 1, 2), 0.1), 0.0)
-    oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0)
+    oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0, 0.0, 0.0)
     kernel.run_variants(par, veh, drv, cyc, eng, tc, sch, mp, oil, True)

@@ -341,8 +341,8 @@ DEFAULT_COEFFICIENTS = EngineModelCoefficients(
     fmep_sp2_bar_s2_per_m2=0.00384, imep_at_atm_bar=11.27)
 
 #: the defaults with the indicated efficiency refitted fleet-wide on the bundled EPA file
-#: (model-year 2022 belt-CVT cars): the fleet's hot fuel factor with this engine model, 0.8517
+#: (model-year 2022 belt-CVT cars): the fleet's hot fuel factor with this engine model, 0.8444
 #: (Huber fit over HWFET and FTP bags 2 and 3 of its 70 scorable cars, one number for the fleet),
-#: folded into eta_i = 0.369 / 0.8517 = 0.433 (``benchmarks/fleet_engine_efficiency.py``).
+#: folded into eta_i = 0.369 / 0.8444 = 0.437 (``benchmarks/fleet_engine_efficiency.py``).
 #: Calibration on the EPA file, on nothing else; friction and pumping are the Saturn map's.
-EPA_2022_COEFFICIENTS = replace(DEFAULT_COEFFICIENTS, indicated_efficiency=0.433)
+EPA_2022_COEFFICIENTS = replace(DEFAULT_COEFFICIENTS, indicated_efficiency=0.437)

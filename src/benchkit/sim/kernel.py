@@ -186,7 +186,7 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
         # the throttle request takes the loss at the torque the output needs; the small error (the
         # loss of the loss) is left to the driver's PI
         loss_req = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                               oil.ref_c, oil_c, ratio, n_in, t_out)
+                               oil.ref_c, oil_c, oil.law, ratio, n_in, t_out)
         t_acc = interp1(acc_n, acc_t, n_e)  # Eq. 36
         if locked:
             w_dot = (a_want * ratio + v * didt) * i0 / r
@@ -209,7 +209,7 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
             t_e = engine_torque_nm(e_n, e_a, e_t, throttle, n_e)  # Eq. 1
             t_cvt = t_turb
         loss = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                           oil.ref_c, oil_c, ratio, n_in, t_cvt)
+                           oil.ref_c, oil_c, oil.law, ratio, n_in, t_cvt)
         f_drive = (((t_e - t_acc) if locked else t_turb) - loss) * gear - f_ratio
         f_net = f_drive - f_road
         # the driver brakes (foot off the accelerator) when the car would go faster than wanted:
@@ -279,7 +279,7 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
             # the converter runs in the transmission's fluid: its slip heat warms the oil with the CVT's loss
             oil_c = oil_step_c(oil_c, loss * w_p_mid + tc_w, dt, oil.heat_capacity_j_per_k, oil.warmer_w_per_k,
                                oil.coolant_c, oil.cooler_w_per_k, oil.cooler_open_w_per_k, oil.thermostat_c,
-                               oil.ambient_c)
+                               oil.ambient_c, oil.cooler_w_per_k_per_kmh, v * 3.6)
         throttle_seen += (throttle - throttle_seen) * min(1.0, dt / veh.throttle_filter_s) if veh.throttle_filter_s > 0 \
             else throttle - throttle_seen
         v, w_e = v_new, w_e_new

@@ -38,7 +38,7 @@ MapIn = namedtuple("MapIn", ("rule", "speeds_rpm", "edges_rpm", "ratios", "torqu
 #: oil-temperature model (``benchkit.sim.oil.ThermalOil``) and the loss's oil law
 OilIn = namedtuple("OilIn", (
     "enabled", "initial_c", "heat_capacity_j_per_k", "warmer_w_per_k", "coolant_c", "cooler_w_per_k",
-    "cooler_open_w_per_k", "thermostat_c", "ambient_c", "loss_per_k", "ref_c"))
+    "cooler_open_w_per_k", "thermostat_c", "ambient_c", "loss_per_k", "ref_c", "law", "cooler_w_per_k_per_kmh"))
 
 #: per-variant outputs, in column order
 OUT = ("fuel_g", "distance_km", "engine_work_j", "engine_work_positive_j", "accessory_loss_j", "tc_loss_j",

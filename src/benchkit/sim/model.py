@@ -46,6 +46,8 @@ class Driveline:
     """
 
     def __post_init__(self):
+        if self.oil_loss_law not in physics.OIL_LAWS:
+            raise ValueError(f"unknown oil_loss_law {self.oil_loss_law!r}; available: {', '.join(physics.OIL_LAWS)}")
         if self.oil_loss_per_k != 0.0 and self.oil is None:
             raise ValueError("oil_loss_per_k needs an oil-temperature model (Driveline.oil)")
 
@@ -72,9 +74,12 @@ class Driveline:
     throttle_filter_s: float = 0.5  # the TCU reads the throttle through a first-order filter [s] (Eq. 46)
     fuel_density_kg_per_l: float = 0.745
     oil: ThermalOil | None = None  # oil-temperature model; None: not tracked (recorded as NaN)
-    #: the loss's oil law: loss x max(0, 1 + k (oil - ref)) [1/K], [°C]; needs ``oil``
+    #: the loss's oil law (``physics.cvt_loss_nm``): k [1/K] and ref [°C]; needs ``oil``.
+    #: ``oil_loss_law`` ``whole_loss``: loss x max(0, 1 + k (oil - ref)); ``no_load``:
+    #: loss + k (oil - ref) x the map's loss at zero torque
     oil_loss_per_k: float = 0.0
     oil_loss_ref_c: float = 80.0
+    oil_loss_law: str = "whole_loss"
     #: share of the way from the map's speed rule to the interpolated one [-] (diagnosis extension)
     loss_interp_weight: float = 0.0
     standstill: Standstill = field(default_factory=Standstill)

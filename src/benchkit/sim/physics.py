@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from benchkit.jit import jit
-from benchkit.maps.rules import bisect_right, map_loss_nm
+from benchkit.maps.rules import bisect_right, map_loss_nm, no_load_line_nm
 
 #: gravity [m/s²], as the paper uses
 G_MPS2 = 9.8
@@ -159,17 +159,33 @@ def converter_torques(speed_ratio, pump_coeff, torque_ratio, pump_rpm, turbine_r
 
 @jit(inline=True)
 def cvt_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, interp_weight, oil_loss_per_k, oil_ref_c, oil_c,
-                ratio, speed_rpm, torque_nm):
+                oil_law, ratio, speed_rpm, torque_nm):
     """The driveline's CVT loss [N·m]: the map (:func:`map_loss_nm`), moved ``interp_weight`` of the
-    way from its own speed rule to the interpolated one (clipped at 0), scaled by
-    max(0, 1 + k (oil - oil_ref)) where an oil-temperature law is set (``oil_loss_per_k`` != 0)."""
+    way from its own speed rule to the interpolated one (clipped at 0), with an oil-temperature
+    law where one is set (``oil_loss_per_k`` k != 0; ``oil_law``, :data:`OIL_LAWS`):
+
+    * 0, ``whole_loss``: loss x max(0, 1 + k (oil - oil_ref));
+    * 1, ``no_load``: loss + k (oil - oil_ref) L0(i, n), clipped at 0, with L0 the map's loss at
+      zero input torque (``rules.no_load_line_nm``): the oil acts on the drag and pump terms,
+      which do not depend on the torque, not on the belt and gear losses, which grow with it.
+    """
     loss = map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm)
     if interp_weight != 0.0:
         other = map_loss_nm(1, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, torque_nm)
         loss = max(loss + interp_weight * (other - loss), 0.0)
     if oil_loss_per_k != 0.0:
-        loss = loss * max(0.0, 1.0 + oil_loss_per_k * (oil_c - oil_ref_c))
+        if oil_law == 1.0:
+            drag = no_load_line_nm(map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[0]),
+                                   map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[1]),
+                                   tq[0], tq[1])
+            loss = max(loss + oil_loss_per_k * (oil_c - oil_ref_c) * drag, 0.0)
+        else:
+            loss = loss * max(0.0, 1.0 + oil_loss_per_k * (oil_c - oil_ref_c))
     return loss
+
+
+#: the loss's oil-temperature laws (``Driveline.oil_loss_law``): name -> the kernel's code
+OIL_LAWS = {"whole_loss": 0.0, "no_load": 1.0}
 
 
 # --- driver and oil --------------------------------------------------------------------------------
@@ -196,9 +212,10 @@ def driver_force_n(kp_per_s, ki_per_s2, integral_limit_mps_s, force_rate_n_per_s
 
 @jit
 def oil_step_c(oil_c, cvt_loss_w, dt_s, heat_capacity_j_per_k, warmer_w_per_k, coolant_c, cooler_w_per_k,
-               cooler_open_w_per_k, thermostat_c, ambient_c):
-    """Oil temperature [°C] after ``dt_s`` (explicit): C dθ/dt = P_loss + G_w (θ_coolant - θ) - G_a(θ) (θ - θ_amb)."""
-    g_a = cooler_open_w_per_k if oil_c > thermostat_c else cooler_w_per_k
+               cooler_open_w_per_k, thermostat_c, ambient_c, cooler_w_per_k_per_kmh, speed_kmh):
+    """Oil temperature [°C] after ``dt_s`` (explicit): C dθ/dt = P_loss + G_w (θ_coolant - θ) - G_a(θ, u) (θ - θ_amb),
+    with G_a the cooler's conductance (below or above its thermostat) plus the air stream's, g_u u."""
+    g_a = (cooler_open_w_per_k if oil_c > thermostat_c else cooler_w_per_k) + cooler_w_per_k_per_kmh * speed_kmh
     q = max(cvt_loss_w, 0.0) + warmer_w_per_k * (coolant_c - oil_c) - g_a * (oil_c - ambient_c)
     return oil_c + dt_s * q / heat_capacity_j_per_k
 

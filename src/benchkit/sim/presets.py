@@ -6,21 +6,25 @@ road load Eq. 47 as read in docs/paper-readings.md: F = 144.2 + 0.0371 u² [N], 
 
 Not given; benchkit's assumptions (each a named constant below):
 
-* engine: the Saturn 1.9 L steady-state map (NREL ADVISOR, SAE 910676, 95 kW) scaled to 249 kW
-  by torque: T'(n) = s T(n), fuel'(n, T') = s fuel(n, T'/s), s = 249/95 = 2.62, speeds kept.
-  Same BSFC at the same relative load, the usual displacement scaling. Motoring torque from a
-  friction-mean-effective-pressure model, FMEP = 0.97 + 0.15 N + 0.05 N² bar (N in 1000 r/min),
-  on the scaled displacement 1.9 L x s. Closed-throttle fuel: the Willans line of the two lowest
-  map torques extrapolated to 0 N·m (at least 30 % of the lowest row), held for T <= 0.
-* engine, option ``willans`` (``paper_car(..., engine="willans")``, preset ``paper-car-willans``):
-  benchkit's physical engine model (``benchkit.sim.engine_model``, coefficients fitted on the
-  Saturn map, never on this car) of a 3.5 L V6 rated 249 kW at 7000 r/min. Why: the paper's
-  ratio range 0.378..2.631 (coverage 7.0) is that of the Jatco CVT8, whose high-torque variant
-  (JF017E, 380 N·m) is built behind 3.5 L V6 engines; 249 kW from 3.5 L at 7000 r/min puts the
-  peak BMEP at 13.5 bar, what naturally aspirated engines reach (a lower rated speed would need
-  more). Chosen from these facts before any forecast was run, not from the drum results.
-  Option ``willans-epa`` (preset ``paper-car-willans-epa``): the same engine with the indicated
-  efficiency refitted fleet-wide on the bundled EPA file (0.433 instead of the 1991 map's 0.369).
+* engine (default option ``willans-epa``): benchkit's physical engine model
+  (``benchkit.sim.engine_model``) of a 3.5 L V6 rated 249 kW at 7000 r/min, with the friction and
+  pumping coefficients fitted on the Saturn 1.9 L map (NREL ADVISOR, SAE 910676) and the
+  indicated efficiency refitted fleet-wide on the bundled EPA file (``EPA_2022_COEFFICIENTS``,
+  0.437 instead of the 1991 map's 0.369). Why this engine: the paper's ratio range 0.378..2.631
+  (coverage 7.0) is that of the Jatco CVT8, whose high-torque variant (JF017E, 380 N·m) is built
+  behind 3.5 L V6 engines; 249 kW from 3.5 L at 7000 r/min puts the peak BMEP at 13.5 bar, what
+  naturally aspirated engines reach (a lower rated speed would need more). The size was chosen
+  from these facts before any forecast was run, not from the drum results; the efficiency is
+  calibration on the EPA cars, never on this car.
+* engine, option ``willans`` (preset ``paper-car-willans``): the same engine model with the
+  Saturn map's indicated efficiency (0.369).
+* engine, option ``scaled-advisor`` (preset ``paper-car-scaled-advisor``): the Saturn 1.9 L map
+  scaled to 249 kW by torque: T'(n) = s T(n), fuel'(n, T') = s fuel(n, T'/s), s = 249/95 = 2.62,
+  speeds kept. Motoring torque from a friction-mean-effective-pressure model,
+  FMEP = 0.97 + 0.15 N + 0.05 N² bar (N in 1000 r/min), on the scaled displacement 1.9 L x s.
+  Closed-throttle fuel: the Willans line of the two lowest map torques extrapolated to 0 N·m (at
+  least 30 % of the lowest row), held for T <= 0. It has the part-load friction and pumping of a
+  ~5 L engine and burns 50..100 % more than the drum tests; kept to show that.
 * accessory torque (Eq. 36): 4 N·m at 0 r/min rising linearly to 10 N·m at 6000 r/min.
 * final drive (intermediate x final) 5.6, wheel rolling radius 0.33 m (a 225/55 R17 tyre).
 * inertias: engine + TC pump 0.20, CVT input 0.05, CVT output 0.08, 1.0 per wheel [kg·m²].
@@ -111,7 +115,7 @@ def default_torque_converter(stall_k: float = STALL_K) -> TorqueConverter:
 
 
 #: the ``paper-car`` engine options (``paper_car(..., engine=...)``): name -> builder of the Engine
-PAPER_CAR_ENGINES = ("scaled-advisor", "willans", "willans-epa")
+PAPER_CAR_ENGINES = ("willans-epa", "willans", "scaled-advisor")
 #: the engine model's attributes for the paper car (not given by the paper; see the module docstring)
 PAPER_CAR_ENGINE_MODEL = {"displacement_l": 3.5, "cylinders": 6, "rated_speed_rpm": 7000.0}
 
@@ -124,14 +128,14 @@ def _paper_engine(engine: str) -> Engine | None:
     return builders[engine]()
 
 
-def paper_car_spec(engine: str = "scaled-advisor"):
+def paper_car_spec(engine: str = "willans-epa"):
     """The paper's test car as a :class:`benchkit.sim.car.CarSpec` (module docstring).
 
-    ``engine``: ``scaled-advisor`` (the Saturn map scaled to 249 kW), ``willans`` (the
-    physical engine model, :mod:`benchkit.sim.engine_model`, of a 3.5 L V6 rated at 7000 r/min,
-    coefficients fitted on the Saturn map) or ``willans-epa`` (the same with the indicated
+    ``engine``: ``willans-epa`` (the default: the physical engine model,
+    :mod:`benchkit.sim.engine_model`, of a 3.5 L V6 rated at 7000 r/min, with the indicated
     efficiency refitted on the bundled EPA fleet, ``EPA_2022_COEFFICIENTS``: calibrated on the
-    EPA cars, not on this car's drum results).
+    EPA cars, not on this car's drum results), ``willans`` (the same with the coefficients fitted
+    on the Saturn map) or ``scaled-advisor`` (the Saturn map scaled to 249 kW).
     """
     from benchkit.sim.car import CarSpec
 
@@ -156,7 +160,7 @@ def paper_car_spec(engine: str = "scaled-advisor"):
                    **PAPER_CAR_ENGINE_MODEL)
 
 
-def paper_car(cvt_loss: CvtLoss, schedule: SpeedSchedule | None = None, engine: str = "scaled-advisor") -> Driveline:
+def paper_car(cvt_loss: CvtLoss, schedule: SpeedSchedule | None = None, engine: str = "willans-epa") -> Driveline:
     """The paper's test car driving a CVT whose loss is ``cvt_loss`` (the map lookup).
 
     Without ``schedule`` benchkit generates its optimal economic variogram for this car.
@@ -179,7 +183,7 @@ def variogram_for(dl: Driveline) -> SpeedSchedule:
                               force_available=dl.force_available_n)
 
 
-def write_paper_car(folder: str | Path, engine: str = "scaled-advisor") -> Path:
+def write_paper_car(folder: str | Path, engine: str = "willans-epa") -> Path:
     """Write the preset as a contract ``vehicle.json`` with its engine CSVs into ``folder``.
 
     A template for other cars, and the same car ``--vehicle`` reads: ``benchkit forecast
@@ -203,6 +207,6 @@ def write_paper_car(folder: str | Path, engine: str = "scaled-advisor") -> Path:
                                    "accessory_torque_nm": [list(a) for a in eng.accessory], "fuel_cutoff_rpm": eng.fuel_cutoff_rpm},
            "torque_converter": {"speed_ratio": tc.speed_ratio, "torque_ratio": tc.torque_ratio,
                                 "capacity_factor_rpm_per_sqrt_nm": k},
-           "notes": "benchkit paper-car preset" + ("" if engine == "scaled-advisor" else f", engine {engine}")
+           "notes": f"benchkit paper-car preset, engine {engine}"
                     + "; assumptions in benchkit/sim/presets.py"}
     return atomic_write_json(folder / "vehicle.json", doc)
