@@ -39,7 +39,7 @@ def test_tables_benchkit_writes_carry_checksums_that_catch_a_flipped_byte(small_
     import pytest
 
     from benchkit.io.errors import InputError
-    from benchkit.maps.inputs import read_parquet
+    from benchkit.io.parquet import read_parquet
 
     assert reduce_one(small_campaign).error is None
     good = (small_campaign.parents[1] / "processed" / "small" / "points.parquet").read_bytes()

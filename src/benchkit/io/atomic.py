@@ -13,6 +13,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -84,6 +85,21 @@ def parquet_bytes(table: pa.Table | Any) -> bytes:
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink, write_page_checksum=True)
     return sink.getvalue().to_pybytes()
+
+
+def finite_or_nan(df: pd.DataFrame, rows: Any = None) -> pd.DataFrame:
+    """±inf in the float columns of ``df`` as NaN ("no value"), in place; returns ``df``.
+
+    For the rows that claim no value (an excluded run, a failed variant): :func:`parquet_bytes`
+    refuses ±inf, and NaN is what such a row holds. ``rows`` is a boolean mask; None: all rows.
+    """
+    import numpy as np
+
+    mask = np.ones(len(df), dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
+    for c in df.columns:
+        if pd.api.types.is_float_dtype(df[c]):
+            df[c] = df[c].where(~mask | np.isfinite(df[c]) | df[c].isna(), np.nan)
+    return df
 
 
 def atomic_write_parquet(path: str | Path, table: pa.Table | Any) -> Path:

@@ -34,8 +34,8 @@ import pandas as pd
 
 from benchkit.io.atomic import _fsync_dir, atomic_write_json, atomic_write_parquet
 from benchkit.io.errors import InputError
+from benchkit.io.parquet import read_parquet
 from benchkit.maps.build import MAP_SCHEMA_VERSION, MapSet
-from benchkit.maps.inputs import read_parquet
 
 ARTEFACT_SCHEMA_VERSION = MAP_SCHEMA_VERSION
 MANIFEST_FILE = "manifest.json"

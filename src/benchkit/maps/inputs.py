@@ -7,9 +7,9 @@ import json
 from pathlib import Path
 
 import pandas as pd
-import pyarrow.parquet as pq
 
 from benchkit.io.errors import InputError
+from benchkit.io.parquet import read_parquet
 
 POINTS_FILE = "points.parquet"
 REDUCTION_FILE = "reduction.json"
@@ -22,17 +22,6 @@ def read_points(path: str | Path) -> pd.DataFrame:
     """Read a reduced points table; :class:`InputError` when missing or unreadable."""
     root = Path(path).parent.parent  # <processed>/<campaign>/points.parquet
     return read_parquet(path, f"no points table (run `benchkit reduce <campaign folder> --out {root}` first)")
-
-
-def read_parquet(path: str | Path, if_missing: str = "no such file") -> pd.DataFrame:
-    """Read a Parquet file; :class:`InputError` (``if_missing`` or why) when it cannot."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, if_missing)
-    try:
-        return pq.read_table(path, page_checksum_verification=True).to_pandas()  # CRCs benchkit writes
-    except Exception as exc:  # pyarrow raises several types for a broken file
-        raise InputError(path, f"not a readable Parquet file ({exc})") from None
 
 
 def read_reduction(path: str | Path) -> dict:

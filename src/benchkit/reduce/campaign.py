@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit import __version__
-from benchkit.io.atomic import json_bytes, output_error, parquet_bytes
+from benchkit.io.atomic import finite_or_nan, json_bytes, output_error, parquet_bytes
 from benchkit.io.campaign_meta import CampaignMeta, read_campaign_meta
 from benchkit.io.channel_map import log_source
 from benchkit.io.containment import safe_output_name
@@ -215,14 +215,6 @@ def _flag_points(points: pd.DataFrame, runs: pd.DataFrame, flag: str) -> None:
     points.loc[hit, "flags"] = (points.loc[hit, "flags"] + "," + flag).str.strip(",")
 
 
-def _finite_or_nan(df: pd.DataFrame) -> pd.DataFrame:
-    """±inf in float columns (only an excluded run's results can hold one) as NaN: not a value."""
-    for c in df.columns:
-        if pd.api.types.is_float_dtype(df[c]):
-            df[c] = df[c].where(np.isfinite(df[c]) | df[c].isna(), np.nan)
-    return df
-
-
 def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSettings = ReduceSettings()) -> CampaignResult:
     """Reduce one campaign folder; bad input is reported in the result, never raised.
 
@@ -295,7 +287,7 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     refused_df = pd.DataFrame([{"campaign": meta.campaign, "file": r["file"], "status": "excluded",
                                 "reason": r["reason"], "kind": ""} for r in refused])
     runs = pd.concat([runs, refused_df], ignore_index=True) if len(refused_df) else runs
-    runs = _finite_or_nan(runs.reindex(columns=RUN_COLUMN_NAMES))
+    runs = finite_or_nan(runs.reindex(columns=RUN_COLUMN_NAMES))
     for c in ("n_samples", "repeat"):
         runs[c] = runs[c].astype("Int64")
     for c in ("flags", "reason", "sha256", "kind"):

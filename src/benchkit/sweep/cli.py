@@ -29,6 +29,7 @@ def sweep_cmd(
     as_json: bool = typer.Option(False, "--json", help="One JSON object with the manifest on stdout."),
 ) -> None:
     """Forecast every variant of SPEC over its cycles; finished variants are reused on a re-run."""
+    from benchkit.io.atomic import output_error
     from benchkit.sweep.base import build_base
     from benchkit.sweep.run import run_sweep
     from benchkit.sweep.spec import read_spec
@@ -50,9 +51,15 @@ def sweep_cmd(
                 res = run_sweep(spec, be, ResultStore(store_dir), base=base, on_progress=on_progress)
         except KeyboardInterrupt:
             fail(f"interrupted; finished variants are kept in {store_dir}: run the same command again to resume", 130)
-        except InputError as exc:
+        except (InputError, ValueError) as exc:  # ValueError: a non-finite result (sweep.run.check_results)
             fail(exc)
-    manifest = write_outputs(spec, res, out, plots=plots)
+        except OSError as exc:  # the store cannot be written (read-only, full): a message, never a traceback
+            fail(output_error(store_dir, exc))
+    try:
+        manifest = write_outputs(spec, res, out, plots=plots)
+    except OSError as exc:
+        fail(f"{output_error(out, exc)}; the finished variants are kept in {store_dir}: run the same command again "
+             "to write the outputs")
     err(f"sweep {spec.name}: {manifest['variants']} variants x {len(spec.run.cycles)} cycle(s) = {res.rows} rows "
         f"on {be.name} ({be.workers} worker{'s' if be.workers != 1 else ''}): {res.computed} computed, "
         f"{res.reused} reused, {res.failed} failed, {res.seconds:.1f} s")

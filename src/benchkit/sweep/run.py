@@ -5,6 +5,9 @@ The result table (``results.parquet``) has one row per variant and cycle, column
 (the swept value, or the base car's), the simulator's results (L/100 km, trace deviation,
 energy-audit totals [J]) and ``error`` ('' when it ran). Rows are in design order whatever
 the backend, the chunking or the order tasks finished in.
+
+A row without an error has a finite number in every numeric column (:func:`check_results`
+refuses the table otherwise); a failed row holds NaN, never ±inf, where it has no value.
 """
 
 from __future__ import annotations
@@ -14,11 +17,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from benchkit.backends.base import Backend
+from benchkit.io.atomic import finite_or_nan
 from benchkit.sim.batch import BATCH_PARAMETERS
 from benchkit.sim.cycles import get_cycle
 from benchkit.sweep.base import SweepBase, build_base
@@ -26,7 +31,7 @@ from benchkit.sweep.design import design_variants
 from benchkit.sweep.parameters import MAP_BOUNDS, PARAMETERS, check_variant
 from benchkit.sweep.spec import SweepSpec
 from benchkit.sweep.store import ResultStore, cycle_digest, variant_key
-from benchkit.sweep.task import RESULT_COLUMNS, ChunkTask, run_chunk
+from benchkit.sweep.task import RESULT_COLUMNS, VALUE_COLUMNS, ChunkTask, nonfinite, nonfinite_named, run_chunk
 
 ID_COLUMNS = ("variant_id", "cycle", "mode", "variant_key")
 TABLE_COLUMNS = (*ID_COLUMNS, *PARAMETERS, *RESULT_COLUMNS, "error")
@@ -94,6 +99,32 @@ def plan(spec: SweepSpec, base: SweepBase) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: the numeric columns a row that ran claims a value in: its parameters and its results
+NUMERIC_COLUMNS = (*(n for n, p in PARAMETERS.items() if p.numeric), *VALUE_COLUMNS)
+
+
+def check_results(table: pd.DataFrame, swept: list[str]) -> None:
+    """Refuse a table in which a row without an error has a non-finite number.
+
+    :func:`benchkit.sweep.task.run_chunk` records such a variant as failed, so this is a guard
+    against a bug, never reached by bad input; the message names the variant, its cycle, its
+    swept values and the column.
+
+    Raises
+    ------
+    ValueError : naming the first such row and column
+    """
+    ran = table[table["error"] == ""].reset_index(drop=True)
+    bad = nonfinite(ran, NUMERIC_COLUMNS).any(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        rec = ran.iloc[k]
+        params = ", ".join(f"{p}={rec[p]}" for p in swept)
+        raise ValueError(f"variant {rec['variant_id']} on {rec['cycle']} ({params}) has no error but a non-finite "
+                         f"{nonfinite_named(ran, k, NUMERIC_COLUMNS)}: a sweep never writes one as a result; nothing "
+                         "written (a benchkit bug: please report it)")
+
+
 def _chunk_size(spec: SweepSpec, n: int, workers: int) -> int:
     if spec.run.chunk_size:
         return spec.run.chunk_size
@@ -148,7 +179,7 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
     try:
         for out in backend.imap_unordered(run_chunk, tasks):
             task = tasks[out.index]
-            rows = out.result if not out.error else [
+            rows: list[dict[str, Any]] = out.result if not out.error else [
                 {"variant_key": k, **dict.fromkeys(RESULT_COLUMNS, np.nan), "error": f"task failed: {out.error}"}
                 for k, _ in task.variants]
             unsaved += rows
@@ -165,7 +196,8 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
     res = pd.DataFrame([results[k] for k in plan_df["variant_key"]]).drop(columns="variant_key")
     table = pd.concat([plan_df[list(ID_COLUMNS) + list(PARAMETERS)].reset_index(drop=True), res], axis=1)
     table["within_tolerance"] = table["within_tolerance"].astype("boolean")
-    table = table[list(TABLE_COLUMNS)]
+    table = finite_or_nan(table[list(TABLE_COLUMNS)].copy(), table["error"] != "")  # a failed row: NaN, not ±inf
+    check_results(table, list(spec.parameters))
     computed = len(todo)
     return SweepResult(table=table, swept=list(spec.parameters), computed=computed, reused=reused,
                        failed=int((table["error"] != "").sum()), tasks=len(tasks),

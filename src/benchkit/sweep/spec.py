@@ -28,6 +28,7 @@ folder, so that a spec and its files move together (``docs/sweep.md``).
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from pathlib import Path
@@ -57,6 +58,9 @@ class Range(BaseModel):
 
     @model_validator(mode="after")
     def _ordered(self):
+        for key in ("min", "max"):
+            if not math.isfinite(getattr(self, key)):
+                raise ValueError(f"{key} {getattr(self, key)} is not a finite number")
         if self.max < self.min:
             raise ValueError(f"max {self.max:g} is below min {self.min:g}")
         return self
@@ -160,6 +164,9 @@ class SweepSpec(BaseModel):
                     raise ValueError(f"{name}: the list of values is empty")
                 if p.numeric and any(isinstance(v, str) for v in vals):
                     raise ValueError(f"{name} takes numbers")
+                if p.numeric and any(not math.isfinite(float(v)) for v in vals):
+                    bad = next(v for v in vals if not math.isfinite(float(v)))
+                    raise ValueError(f"{name}: {bad} is not a finite number")
                 if not p.numeric and any(not isinstance(v, str) for v in vals):
                     raise ValueError(f"{name} takes names (strings)")
         if "map_bound" in self.parameters and "loss_blend" in self.parameters:

@@ -8,9 +8,12 @@ the batch itself fails, each variant is retried alone so that only the culprit f
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from benchkit.backends.base import describe
 from benchkit.sim.batch import BATCH_COLUMNS, BATCH_PARAMETERS, simulate_batch
@@ -20,6 +23,8 @@ from benchkit.sweep.base import SweepBase
 
 #: results of a variant (the simulator's batch columns without the parameters), then its error
 RESULT_COLUMNS = tuple(c for c in BATCH_COLUMNS if c not in BATCH_PARAMETERS)
+#: the results that are numbers: a variant that ran has a finite value in every one
+VALUE_COLUMNS = tuple(c for c in RESULT_COLUMNS if c != "within_tolerance")
 
 
 @dataclass(frozen=True)
@@ -44,7 +49,8 @@ _GROUP_CACHE: OrderedDict = OrderedDict()  # per process: a group's driveline is
 
 def group_driveline(base: SweepBase, engine_scale: float, schedule: str | None) -> Driveline:
     """The base driveline with the group's engine and schedule (cached per process)."""
-    key = (base.digest, engine_scale, schedule, base.schedule_digests.get(schedule))  # a CSV by content
+    key = (base.digest, engine_scale, schedule,
+           base.schedule_digests.get(schedule) if schedule is not None else None)  # a CSV by content
     if key in _GROUP_CACHE:
         _GROUP_CACHE.move_to_end(key)
         return _GROUP_CACHE[key]
@@ -65,18 +71,37 @@ def group_driveline(base: SweepBase, engine_scale: float, schedule: str | None) 
 
 
 def _simulate(dl: Driveline, task: ChunkTask, variants: list[dict]):
-    kw = {name: np.array([v[name] for v in variants], dtype=float) for name in BATCH_PARAMETERS}
+    # the keys are BATCH_PARAMETERS, each a keyword of simulate_batch taking one value per variant
+    kw: dict[str, Any] = {name: np.array([v[name] for v in variants], dtype=float) for name in BATCH_PARAMETERS}
     return simulate_batch(dl, task.cycle, task.mode, lower_loss=task.base.lower_loss,
                           upper_loss=task.base.upper_loss, dt_s=task.dt_s, **kw)
 
 
+def nonfinite(frame: pd.DataFrame, columns: Sequence[str] = VALUE_COLUMNS) -> np.ndarray:
+    """Where the ``columns`` of ``frame`` hold no finite number (NaN, ±inf, missing): a boolean
+    array, rows x columns. The one check of the sweep's tables (task, store, result table)."""
+    return ~np.isfinite(frame[list(columns)].to_numpy(dtype=float, na_value=np.nan))
+
+
+def nonfinite_named(frame: pd.DataFrame, k: int, columns: Sequence[str] = VALUE_COLUMNS) -> str:
+    """Row ``k``'s non-finite ``columns`` with their values: ``"cvt_loss_j (nan), l_per_100km (inf)"``."""
+    bad = nonfinite(frame.iloc[[k]], columns)[0]
+    return ", ".join(f"{c} ({frame[c].iloc[k]})" for c, b in zip(columns, bad) if b)
+
+
+def simulation_problems(frame: pd.DataFrame) -> list[str]:
+    """Per variant of a batch result: '' when every result is a finite number, else why not."""
+    bad = np.asarray(nonfinite(frame).any(axis=1), dtype=bool)
+    return [f"the simulation gave a non-finite {nonfinite_named(frame, k)}" if b else "" for k, b in enumerate(bad)]
+
+
 def _rows(keys, frame) -> list[dict]:
-    rows = []
-    for key, rec in zip(keys, frame[list(RESULT_COLUMNS)].to_dict("records")):
-        finite = all(np.isfinite(rec[c]) for c in ("fuel_l", "distance_km", "l_per_100km"))
-        rows.append({"variant_key": key, **rec,
-                     "error": "" if finite else "the simulation gave a non-finite fuel or distance"})
-    return rows
+    """One row per variant; a variant whose results are not all finite failed (the reason names
+    the columns): it is recorded with the reason, never as a result."""
+    res = frame[list(RESULT_COLUMNS)].reset_index(drop=True)
+    problems = simulation_problems(res)
+    return [{"variant_key": key, **rec, "error": problem}
+            for key, rec, problem in zip(keys, res.to_dict("records"), problems)]
 
 
 def _failed(key: str, error: str) -> dict:
