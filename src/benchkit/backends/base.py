@@ -80,5 +80,7 @@ def get_backend(name: str = "processes", *, workers: int = 0, scheduler: str | N
     if name not in reg:
         raise BackendError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
     if name == "dask":
-        return reg[name](workers=workers, scheduler=scheduler or "local-cluster")
+        from benchkit.backends.dask_backend import LOCAL_CLUSTER, DaskBackend
+
+        return DaskBackend(workers=workers, scheduler=scheduler or LOCAL_CLUSTER)
     return reg[name](workers=workers)

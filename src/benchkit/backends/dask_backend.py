@@ -58,9 +58,12 @@ class DaskBackend(Backend):
 
     def imap_unordered(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[TaskOutcome]:
         distributed = _import_distributed()
+        client = self._client
+        if client is None:
+            raise BackendError("the Dask backend is closed: open a new one")
         futures = {}
         for i, t in enumerate(tasks):
-            futures[self._client.submit(fn, t, pure=False)] = i  # pure=False: a unique key per call
+            futures[client.submit(fn, t, pure=False)] = i  # pure=False: a unique key per call
         try:
             for fut in distributed.as_completed(list(futures)):
                 i = futures[fut]
@@ -70,7 +73,7 @@ class DaskBackend(Backend):
                     exc = fut.exception()
                     yield TaskOutcome(i, error=describe(exc) if exc is not None else f"task {fut.status}")
         finally:
-            self._client.cancel([f for f in futures if not f.done()])
+            client.cancel([f for f in futures if not f.done()])
 
     def close(self) -> None:
         client, cluster = getattr(self, "_client", None), self._cluster

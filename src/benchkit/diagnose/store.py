@@ -24,6 +24,14 @@ def versions(folder: Path) -> list[Path]:
     return sorted(p for p in folder.glob("v*.json") if _V.match(p.name)) if folder.is_dir() else []
 
 
+def _number(path: Path) -> int:
+    """The version number of a file :func:`versions` listed (``v0007.json`` -> 7)."""
+    m = _V.match(path.name)
+    if m is None:
+        raise ValueError(f"{path.name} is not a version file vNNNN.json")
+    return int(m.group(1))
+
+
 def save_extension(folder: str | Path, record: dict) -> tuple[Path, bool]:
     """Write ``record`` as the next version unless the latest has the same content hash."""
     folder = Path(folder)
@@ -32,7 +40,7 @@ def save_extension(folder: str | Path, record: dict) -> tuple[Path, bool]:
     existing = versions(folder)
     if existing and json.loads(existing[-1].read_text()).get("content_sha256") == digest:
         return existing[-1], False
-    n = int(_V.match(existing[-1].name).group(1)) + 1 if existing else 1
+    n = _number(existing[-1]) + 1 if existing else 1
     path = folder / f"v{n:04d}.json"
     atomic_write_json(path, {**json.loads(body), "version": f"v{n:04d}", "content_sha256": digest})
     return path, True

@@ -67,6 +67,8 @@ def _row_problem(rec: dict) -> str | None:
             if v is None or (isinstance(v, float) and np.isnan(v)) or str(v).strip() == "":
                 return f"'{col}' is empty"
             continue
+        if v is None:
+            return f"'{col}' is empty"
         try:
             x = float(v)
         except (TypeError, ValueError):

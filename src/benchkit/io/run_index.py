@@ -89,10 +89,10 @@ def _parse_row(rec: dict, k: int) -> dict:
         raise ValueError(f"kind '{kind}' is not one of {', '.join(KINDS)}")
     rec = {**rec, "kind": kind}
     need = REQUIRED_BY_KIND[kind]
-    out = {"row": k, "file": file, "kind": kind}
-    for col in ("ratio", "input_speed_rpm", "input_torque_nm", "output_speed_rpm"):
-        out[col] = _num(rec, col, col in need)
-    if kind == "cvt" and out["ratio"] <= 0:
+    nums = {col: _num(rec, col, col in need) for col in ("ratio", "input_speed_rpm", "input_torque_nm",
+                                                         "output_speed_rpm")}
+    out = {"row": k, "file": file, "kind": kind, **nums}
+    if kind == "cvt" and nums["ratio"] <= 0:
         raise ValueError("'ratio' must be positive")
     rep = str(rec["repeat"]).strip()
     try:

@@ -14,6 +14,7 @@ import json
 import multiprocessing as mp
 import os
 import sys
+from collections.abc import Iterable
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
@@ -121,6 +122,7 @@ def _executor(workers: int, n_jobs: int) -> Executor | None:
 
 def _summaries(jobs: list[RunJob], workers: int, progress: bool = False, label: str = "") -> pd.DataFrame:
     ex = _executor(workers, len(jobs))
+    it: Iterable[tuple]
     if ex is None:
         it = map(summarise_run, jobs)
     else:
@@ -226,9 +228,10 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     res = CampaignResult(campaign=folder.name, folder=str(folder))
     try:
         meta = read_campaign_meta(folder)
-        res.campaign = meta.campaign
+        cid = meta.campaign or folder.name  # read_campaign_meta has filled it with the folder's name
+        res.campaign = cid
         source = log_source(meta.model_extra, folder / "campaign.json")
-        out_name = safe_output_name(meta.campaign, folder / "campaign.json")
+        out_name = safe_output_name(cid, folder / "campaign.json")
         limits = tuple(channel_limits(meta, folder / "campaign.json").items())
         index = read_run_index(folder)
     except InputError as exc:
@@ -247,7 +250,7 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
                                 + ", ".join(unlisted[:5]) + (" ..." if len(unlisted) > 5 else ""))
     jobs = [RunJob(str(folder), f, k, meta.sample_rate_hz, meta.run_duration_s, meta.oil_temp_setpoint_c,
                    meta.oil_temp_tolerance_c, settings.steady, source, limits) for f, k in zip(rows["file"], rows["kind"])]
-    summ = _summaries(jobs, settings.workers, settings.progress, meta.campaign)
+    summ = _summaries(jobs, settings.workers, settings.progress, cid)
     runs = rows.reset_index(drop=True).rename(columns={"ratio": "ratio_nominal", "input_speed_rpm": "input_speed_set_rpm",
                                                        "input_torque_nm": "input_torque_set_nm",
                                                        "output_speed_rpm": "output_speed_set_rpm"})
@@ -274,7 +277,7 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     stats = cvt[~cvt["outlier"].astype(bool)]
     planned = runs[runs["kind"] == "cvt"].groupby(["ratio_nominal", "input_speed_set_rpm", "input_torque_set_nm"]).size()
     expected = int(planned.mode().iloc[0]) if len(planned) else 0
-    points = point_table(stats, meta.campaign, expected, inp, meta.sensors, meta.final_drive_ratio) if len(stats) else \
+    points = point_table(stats, cid, expected, inp, meta.sensors, meta.final_drive_ratio) if len(stats) else \
         pd.DataFrame(columns=POINT_COLUMN_NAMES)
     points = points[POINT_COLUMN_NAMES]
     if len(points):
@@ -283,8 +286,8 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     # run table: Eq. 39-42 columns of every cvt run that got that far (implausible ones show why)
     runs = runs.merge(cvt_all[["file", "ratio_measured", "torque_loss_nm", "torque_loss_lower_nm",
                                "torque_loss_upper_nm", "efficiency"]], on="file", how="left")
-    runs["campaign"] = meta.campaign
-    refused_df = pd.DataFrame([{"campaign": meta.campaign, "file": r["file"], "status": "excluded",
+    runs["campaign"] = cid
+    refused_df = pd.DataFrame([{"campaign": cid, "file": r["file"], "status": "excluded",
                                 "reason": r["reason"], "kind": ""} for r in refused])
     runs = pd.concat([runs, refused_df], ignore_index=True) if len(refused_df) else runs
     runs = finite_or_nan(runs.reindex(columns=RUN_COLUMN_NAMES))
@@ -306,7 +309,7 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
         res.error = refusal
         return res
     header = {
-        "campaign": meta.campaign, "transmission": meta.transmission, "benchkit_version": __version__,
+        "campaign": cid, "transmission": meta.transmission, "benchkit_version": __version__,
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "points_schema_version": POINTS_SCHEMA_VERSION, "raw_folder": str(folder), "raw_sha256": res.raw_sha256,
         "settings": settings.hashed(), "settings_sha256": settings.sha256(), "final_drive_ratio": meta.final_drive_ratio,
@@ -367,7 +370,7 @@ def duplicate_ids(folders: list[Path]) -> dict[Path, str]:
     ids: dict[str, list[Path]] = {}
     for f in folders:
         try:
-            ids.setdefault(read_campaign_meta(f).campaign, []).append(f)
+            ids.setdefault(read_campaign_meta(f).campaign or f.name, []).append(f)
         except InputError:
             continue
     errors = {}

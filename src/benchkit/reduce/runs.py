@@ -108,5 +108,4 @@ def _window_stats(ch: dict[str, np.ndarray], job: RunJob, flags: list[str]) -> d
             flags = [*flags, "oil_out_of_tolerance"]
     else:
         out["oil_temp_c"] = out["oil_temp_min_c"] = out["oil_temp_max_c"] = np.nan
-    out["flags"] = ",".join(flags)
-    return out
+    return {**out, "flags": ",".join(flags)}

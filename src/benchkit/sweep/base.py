@@ -105,9 +105,11 @@ def build_base(spec: SweepSpec) -> SweepBase:
              "vehicle_files": [_file_sha(p) for p in _vehicle_files(vehicle)] if vehicle else [],
              "schedule": _file_sha(schedule_csv) if schedule_csv else None}
     digest = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
-    schedules, sched_sha = {}, {}
-    for name in spec.parameters.get("schedule", []) if isinstance(spec.parameters.get("schedule"), list) else []:
-        if name != "optimal" and str(name).lower().endswith(".csv"):  # other values fail their variants
+    schedules: dict[str, SpeedSchedule] = {}
+    sched_sha: dict[str, str] = {}
+    swept = spec.parameters.get("schedule")
+    for name in swept if isinstance(swept, list) else []:  # names: the spec refuses numbers here
+        if isinstance(name, str) and name != "optimal" and name.lower().endswith(".csv"):  # others fail their variants
             path = spec.resolve(name)
             schedules[name] = read_schedule_csv(path)
             sched_sha[name] = _file_sha(path)

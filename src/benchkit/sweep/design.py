@@ -6,16 +6,18 @@ import itertools
 
 import numpy as np
 
-from benchkit.sweep.spec import Range, SweepSpec
+from benchkit.sweep.spec import Range, SweepSpec, Values
 
 
-def _grid_values(vals) -> list:
+def _grid_values(vals: Values) -> list[float | str]:
     if isinstance(vals, Range):
+        if vals.num is None:  # refused by the spec's validation; stated for the type
+            raise ValueError("a range in a grid design needs num")
         return [float(x) for x in np.linspace(vals.min, vals.max, vals.num)]
     return [float(v) if not isinstance(v, str) else v for v in vals]
 
 
-def design_variants(spec: SweepSpec) -> list[dict]:
+def design_variants(spec: SweepSpec) -> list[dict[str, float | str]]:
     """Every variant of ``spec``, as ``{parameter: value}`` in a fixed order.
 
     ``grid``: the cross product of the value lists, first parameter slowest. ``lhs``: ``samples``
@@ -32,7 +34,7 @@ def design_variants(spec: SweepSpec) -> list[dict]:
     u = qmc.LatinHypercube(d=len(names), seed=spec.design.seed).random(spec.design.samples)
     out = []
     for row in u:
-        v = {}
+        v: dict[str, float | str] = {}
         for n, x in zip(names, row):
             vals = spec.parameters[n]
             if isinstance(vals, Range):
