@@ -156,3 +156,31 @@ def test_a_non_finite_spec_value_is_refused_with_its_key(processed, tmp_path, bo
     r = sweep(spec, tmp_path / "out")
     assert r.exit_code == 1 and "Traceback" not in r.output and key in r.output
     assert not (tmp_path / "out").exists()
+
+
+def test_an_unwritable_output_or_store_folder_is_a_message_not_a_traceback(processed, tmp_path, monkeypatch):
+    import errno
+    import os
+
+    import benchkit.sweep.store as store
+    import benchkit.sweep.write as write
+
+    def refuse(code):
+        def f(*a, **kw):
+            raise OSError(code, os.strerror(code))
+
+        return f
+
+    spec = write_spec(tmp_path, processed, "mass_kg = [1500]")
+    out = tmp_path / "out"
+    with monkeypatch.context() as m:
+        m.setattr(write, "atomic_write_parquet", refuse(errno.EROFS))
+        r = sweep(spec, out)
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert "the file system is read-only" in r.output and "run the same command again" in r.output
+    with monkeypatch.context() as m:
+        m.setattr(store, "atomic_write_parquet", refuse(errno.ENOSPC))
+        r = sweep(spec, tmp_path / "out2")
+    assert r.exit_code == 1 and "Traceback" not in r.output and "the disk is full" in r.output, r.output
+    r = sweep(spec, out, "--json")  # the store kept the variant the first run computed
+    assert r.exit_code == 0 and '"reused": 1' in r.stdout, r.output
