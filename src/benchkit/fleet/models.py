@@ -5,15 +5,20 @@ fitted per car. A model is
 
     fuel'_bag = k_car fuel_bag,                    k_car = exp(b0 + sum_c b_c (x_c,car - mean x_c))
     fuel'_bag1 = k_car (fuel_bag1 + p I_car(tau))  (with the cold-start extension)
+    fuel'_bag1 = k_car (fuel_bag1 + a J_car(c, w))  (with the physical warm-up instead)
 
 where ``fuel_bag`` is benchkit's forecast of that bag with the generic car (``fleet.run``),
-``I_car(tau)`` the stored cold-start integral, and the b are fleet-wide.
+``I_car(tau)`` and ``J_car(c, w)`` the stored cold-start integrals, and the b, p, tau, a, c and
+w are fleet-wide.
 
 * baseline: ``b0`` alone, one fleet-wide fuel-map factor (the bundled 1991 engine map against
   2022 engines);
 * an attribute extension (``n_v_ratio``, ``engine_size``, ...): adds one slope ``b_c`` on a
   column of the fleet table;
-* ``cold_start``: the warm-up penalty fuel_rate (1 + p exp(-t / tau)) in the cold-start bag.
+* ``cold_start``: the warm-up penalty fuel_rate (1 + p exp(-t / tau)) in the cold-start bag;
+* ``cold_start_warmup``: the physical alternative, fuel_rate (1 + a w(T(t))) along the engine
+  temperature T that the bag's fuel energy drives (:mod:`benchkit.fleet.warmup`); the warm-up
+  scale c (heat capacity per litre) and the shape w by grid, a closed-form per grid point.
 
 The hot-engine factor is fitted on the hot measurements only (HWFET, FTP bags 2 and 3: no cold
 start involved), in log space, by a Huber M-estimator (statsmodels ``RLM``, tuning 1.345), so
@@ -27,13 +32,14 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, TypeVar
 
 import numpy as np
 import pandas as pd
 import statsmodels.api as sm
 
 from benchkit.fleet.run import L100KM_MPG, TAUS_S, mpg
+from benchkit.fleet.warmup import HEAT_CAPACITIES_KJ_PER_K_L, SHAPES, warmup_column
 
 COLD_W, HOT_W = 0.43, 0.57  # EPA's FTP composite weights of the cold- and hot-start UDDS
 #: the hot measurements the fuel factor is fitted on: (forecast fuel, distance, measured mpg)
@@ -96,11 +102,11 @@ class Prediction:
     hwfet: np.ndarray
 
 
-def predict(t: pd.DataFrame, factor, p_cold: float = 0.0, tau_s: float = 100.0) -> Prediction:
-    """Forecasts from the stored per-car figures with per-car factors and a cold-start penalty."""
+def predict(t: pd.DataFrame, factor, bag1_extra_l=0.0) -> Prediction:
+    """Forecasts from the stored per-car figures with per-car factors and a cold-start excess
+    ``bag1_extra_l`` [L] per car (before the factor)."""
     f = np.asarray(factor, dtype=float)
-    cold = t[f"cold_int_tau{tau_s:g}_l"].to_numpy() if p_cold else 0.0
-    b1 = f * (t["bag1_fuel_l"].to_numpy() + p_cold * cold)
+    b1 = f * (t["bag1_fuel_l"].to_numpy() + bag1_extra_l)
     b2 = f * t["bag2_fuel_l"].to_numpy()
     b3 = f * t["bag3_fuel_l"].to_numpy()
     d1, d2, d3 = (t[f"bag{k}_km"].to_numpy() for k in (1, 2, 3))
@@ -148,31 +154,79 @@ def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = (), estimator: st
     return HotFactor(float(beta[0]), slopes, {c: float(x0[columns.index(c)]) for c in slopes})
 
 
-def fit_cold_start(t: pd.DataFrame, factor: np.ndarray) -> tuple[float, float]:
-    """(p, tau) of the warm-up penalty minimising the relative bag-1 fuel error (p closed-form per tau)."""
+K = TypeVar("K")
+
+
+def _fit_bag1_gain(t: pd.DataFrame, factor: np.ndarray, columns: dict[K, str]) -> tuple[float, K]:
+    """(gain, key) minimising the relative bag-1 fuel error of fuel_bag1 + gain t[column] over
+    the grid ``columns`` (key -> column; the gain closed-form per key; the first key on ties)."""
     ok = t["ftp_bag1_mpg"].notna().to_numpy()
     b, f = t[ok], np.asarray(factor, float)[ok]
     m = measured_fuel_l(b["ftp_bag1_mpg"], b["bag1_km"]).to_numpy()
     y = (m - f * b["bag1_fuel_l"].to_numpy()) / m
-    best = (np.inf, 0.0, TAUS_S[0])
-    for tau in TAUS_S:
-        x = f * b[f"cold_int_tau{tau:g}_l"].to_numpy() / m
-        p = float(np.sum(x * y) / np.sum(x * x))
-        sse = float(np.sum((y - p * x) ** 2))
+    best: tuple[float, float, K] = (np.inf, 0.0, next(iter(columns)))
+    for key, col in columns.items():
+        x = f * b[col].to_numpy() / m
+        gain = float(np.sum(x * y) / np.sum(x * x))
+        sse = float(np.sum((y - gain * x) ** 2))
         if sse < best[0]:
-            best = (sse, p, tau)
+            best = (sse, gain, key)
     return best[1], best[2]
+
+
+def fit_cold_start(t: pd.DataFrame, factor: np.ndarray) -> tuple[float, float]:
+    """(p, tau) of the warm-up penalty minimising the relative bag-1 fuel error (p closed-form per tau)."""
+    p, tau = _fit_bag1_gain(t, factor, {tau: f"cold_int_tau{tau:g}_l" for tau in TAUS_S})
+    return p, float(tau)
+
+
+#: the physical warm-up's grid (shape index, heat capacity [kJ/K/L]); shapes in the order of SHAPES
+WARMUP_GRID = tuple((j, c) for j in range(len(SHAPES)) for c in HEAT_CAPACITIES_KJ_PER_K_L)
+
+
+def fit_cold_start_warmup(t: pd.DataFrame, factor: np.ndarray) -> dict:
+    """{a, heat_capacity_kj_per_k_l, shape_index} of the physical warm-up (:mod:`benchkit.fleet.warmup`)
+    minimising the relative bag-1 fuel error (a closed-form per grid point)."""
+    shapes = list(SHAPES)
+    a, (j, c) = _fit_bag1_gain(t, factor, {(j, c): warmup_column(c, shapes[j]) for j, c in WARMUP_GRID})
+    return {"a": a, "heat_capacity_kj_per_k_l": float(c), "shape_index": float(j)}
+
+
+def _cold_extra(t: pd.DataFrame, prm: dict) -> np.ndarray:
+    return prm["p"] * t[f"cold_int_tau{prm['tau_s']:g}_l"].to_numpy()
+
+
+def _warmup_extra(t: pd.DataFrame, prm: dict) -> np.ndarray:
+    col = warmup_column(prm["heat_capacity_kj_per_k_l"], list(SHAPES)[int(prm["shape_index"])])
+    return prm["a"] * t[col].to_numpy()
+
+
+def _check_cold(prm: dict) -> None:
+    if prm.get("tau_s") not in TAUS_S:
+        raise ValueError(f"cold-start tau {prm.get('tau_s')} s is not one of {TAUS_S}")
+
+
+def _check_warmup(prm: dict) -> None:
+    if (int(prm.get("shape_index", -1)), prm.get("heat_capacity_kj_per_k_l")) not in WARMUP_GRID:
+        raise ValueError(f"warm-up shape index {prm.get('shape_index')} / heat capacity "
+                         f"{prm.get('heat_capacity_kj_per_k_l')} kJ/K/L is not on the grid "
+                         f"{list(SHAPES)} x {HEAT_CAPACITIES_KJ_PER_K_L}")
 
 
 @dataclass(frozen=True)
 class Extension:
     """A registered fleet-model extension: attribute columns for the hot factor, and/or a
-    bag-1 step fitted after it (``fit_bag1(t, factor) -> params``)."""
+    bag-1 step fitted after it (``fit_bag1(t, factor) -> params``; ``bag1_extra(t, params)``: the
+    per-car extra bag-1 fuel [L] before the factor; ``check(params)`` raises ValueError on a
+    record's parameters it cannot use). At most one bag-1 extension per model: they share the
+    record's ``cold`` parameters."""
 
     name: str
     describe: Callable[[dict], str]
     hot_columns: tuple[str, ...] = ()
     fit_bag1: Callable[[pd.DataFrame, np.ndarray], dict] | None = None
+    bag1_extra: Callable[[pd.DataFrame, dict], np.ndarray] | None = None
+    check: Callable[[dict], None] | None = None
 
 
 EXTENSIONS: dict[str, Extension] = {}
@@ -187,7 +241,19 @@ register_extension(Extension(
     name="cold_start",
     describe=lambda prm: (f"warm-up fuel penalty (1 + {prm['p']:.3f} exp(-t / {prm['tau_s']:g} s)) "
                           "in the cold-start bag"),
-    fit_bag1=lambda t, f: dict(zip(("p", "tau_s"), fit_cold_start(t, f)))))
+    fit_bag1=lambda t, f: dict(zip(("p", "tau_s"), fit_cold_start(t, f))), bag1_extra=_cold_extra, check=_check_cold))
+
+register_extension(Extension(
+    name="cold_start_warmup",
+    describe=lambda prm: (f"physical warm-up fuel penalty (1 + {prm['a']:.3f} w(T)), w "
+                          f"{list(SHAPES)[int(prm['shape_index'])]} in the engine temperature T, heated by the "
+                          f"fuel energy, heat capacity {prm['heat_capacity_kj_per_k_l']:g} kJ/K per litre, "
+                          "in the cold-start bag"),
+    fit_bag1=fit_cold_start_warmup, bag1_extra=_warmup_extra, check=_check_warmup))
+
+#: the extensions that model the cold start (the diagnosis' ``cold_start`` cause): one of them
+#: per model, chosen by ``Specification.cold_start``
+COLD_START_MODELS = ("cold_start", "cold_start_warmup")
 
 
 def _attribute_extension(attr: str) -> Extension:
@@ -218,7 +284,12 @@ class FleetModel:
         return out
 
     def predict(self, t: pd.DataFrame) -> Prediction:
-        return predict(t, self.hot.factor(t), self.cold.get("p", 0.0), self.cold.get("tau_s", 100.0))
+        extra = np.zeros(len(t))
+        for e in self.extensions:
+            step = EXTENSIONS[e].bag1_extra
+            if step is not None:
+                extra = extra + step(t, self.cold)
+        return predict(t, self.hot.factor(t), extra)
 
     def describe(self) -> str:
         return "; ".join(EXTENSIONS[e].describe(self.params) for e in self.extensions)
@@ -244,8 +315,12 @@ class FleetModel:
             if set(slopes) != set(x0):
                 raise ValueError("slopes and x0 name different columns")
             cold = {str(k): float(v) for k, v in d["cold"].items()}
-            if cold and cold.get("tau_s") not in TAUS_S:
-                raise ValueError(f"cold-start tau {cold.get('tau_s')} s is not one of {TAUS_S}")
+            bag1 = [EXTENSIONS[e] for e in exts if EXTENSIONS[e].fit_bag1 is not None]
+            if len(bag1) > 1:
+                raise ValueError(f"more than one cold-start extension: {[e.name for e in bag1]}")
+            for e in bag1:
+                if e.check is not None:
+                    e.check(cold)
             estimator = str(d.get("estimator", "huber"))
             if estimator not in FUEL_ESTIMATORS:
                 raise ValueError(f"fuel-factor estimator {estimator!r} is not one of {sorted(FUEL_ESTIMATORS)}")
@@ -258,6 +333,8 @@ def fit_model(t: pd.DataFrame, extensions: tuple[str, ...] = (), estimator: str 
     """Fit the baseline with ``extensions`` (registered names) on the cars of ``t``; the hot
     factor by ``estimator`` (:data:`FUEL_ESTIMATORS`)."""
     exts = [EXTENSIONS[e] for e in extensions]
+    if sum(e.fit_bag1 is not None for e in exts) > 1:
+        raise ValueError(f"more than one cold-start extension in {extensions}: they share the bag-1 parameters")
     hot = fit_hot_factor(t, tuple(c for e in exts for c in e.hot_columns), estimator)
     cold: dict = {}
     for e in exts:

@@ -8,6 +8,9 @@ driven, so it is applied to these stored figures without simulating again:
   and distance [km];
 * the cold-start integrals I(tau) = int_bag1 fuel_rate(t) exp(-t / tau) dt [L] on a grid of tau,
   so that a warm-up penalty fuel_rate (1 + p exp(-t / tau)) costs p I(tau) extra in bag 1;
+* the physical warm-up's integrals J = int_bag1 fuel_rate(t) w(T(t)) dt [L] along the engine
+  temperature the bag's fuel energy drives (:mod:`benchkit.fleet.warmup`), on its grid of heat
+  capacities and for each shape, so that fuel_rate (1 + a w(T)) costs a J extra in bag 1;
 * HWFET fuel and distance.
 """
 
@@ -20,7 +23,9 @@ import numpy as np
 
 from benchkit.backends.base import Backend
 from benchkit.fleet.vehicles import GenericDefaults, car_driveline
+from benchkit.fleet.warmup import warmup_integrals
 from benchkit.sim.cycles import get_cycle
+from benchkit.sim.engine import GASOLINE_LHV_J_PER_G
 from benchkit.sim.loop import simulate
 
 TAUS_S = (30.0, 60.0, 100.0, 150.0, 200.0, 300.0, 500.0, 800.0, 1500.0)
@@ -63,6 +68,8 @@ def forecast_car(job: FleetJob) -> dict:
         t = b1["time_s"].to_numpy() - t0
         for tau in TAUS_S:
             out[f"cold_int_tau{tau:g}_l"] = float(np.trapezoid(rate_l_per_s * np.exp(-t / tau), t))
+        out |= warmup_integrals(t, b1["fuel_rate_lph"].to_numpy(), float(row["displacement_l"]),
+                                dl.fuel_density_kg_per_l, GASOLINE_LHV_J_PER_G)
         h = simulate(dl, get_cycle("hwfet"), "driver")
         out["hwfet_fuel_l"], out["hwfet_km"] = h.fuel_l, h.distance_km
         out["ftp_trace_ok"] = bool(r.trace["seconds_outside_tolerance"] <= 5.0)
