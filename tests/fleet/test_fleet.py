@@ -358,9 +358,13 @@ def test_alpha_and_estimator_reach_every_fit(monkeypatch):
     a = analyse(_synthetic(30, cold_penalty=0.15, seed=4), k_folds=4,
                 spec=Specification(alpha=0.02, fuel_estimator="least_squares"))
     assert a.extensions == ("cold_start",) and a.summary["model"]["estimator"] == "least_squares"
-    # 4 baseline folds + 4 x (5 inner folds + 1 extended) + the final model; 1 + 4 diagnoses
-    assert len(estimators) == 4 + 4 * (5 + 1) + 1 and set(estimators) == {"least_squares"}
-    assert alphas == [0.02] * 5
+    # 4 baseline folds; the confirmation on the whole table, both ways: per direction 4 + 4
+    # folds for the two halves' diagnoses and 2 fits on the choosing half (with and without the
+    # cold start); per extended fold, the confirmation inside its training cars (one way, 5 + 5
+    # inner folds, 2 fits) and the extended fit; the final model. Diagnoses: the whole table's,
+    # 2 per direction of the top-level confirmation, 2 per fold's inner confirmation.
+    assert len(estimators) == 4 + 2 * (4 + 4 + 2) + 4 * (5 + 5 + 2 + 1) + 1 and set(estimators) == {"least_squares"}
+    assert alphas == [0.02] * (1 + 4 + 4 * 2)
 
 
 def test_a_stricter_alpha_names_less_and_least_squares_is_pulled_by_outliers():
@@ -445,7 +449,9 @@ def test_the_audit_chooses_by_the_inner_figures():
     from benchkit.fleet.audit import audit_choice
 
     t = _synthetic(12, cold_penalty=0.15, seed=5)
-    blind, default = Specification(alpha=1e-30), Specification()
+    # without the confirmation: halves of the 11 training vehicles' folds are too small to
+    # confirm anything, and this test is about the audit's choice, not the confirmation
+    blind, default = Specification(alpha=1e-30, confirm=False), Specification(confirm=False)
     assert audit_choice(t, (blind, default)).times_chosen == {1: 12}
     assert audit_choice(t, (default, blind)).times_chosen == {0: 12}
 

@@ -47,6 +47,7 @@ from scipy import stats
 
 from benchkit.fleet.models import (
     ATTRIBUTES,
+    COLD_START_MODELS,
     EXTENSIONS,
     FUEL_ESTIMATORS,
     FleetModel,
@@ -279,10 +280,11 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank", 
     return tests
 
 
-def choose_extensions(tests: list[dict]) -> tuple[str, ...]:
-    """cold_start where significant, and the significant attribute with the largest effect."""
+def choose_extensions(tests: list[dict], cold_model: str = "cold_start") -> tuple[str, ...]:
+    """The cold-start model ``cold_model`` (one of :data:`~benchkit.fleet.models.COLD_START_MODELS`)
+    where the cold start is significant, and the significant attribute with the largest effect."""
     sig = [x for x in tests if x["significant"]]
-    out = [x["cause"] for x in sig if x["cause"] == "cold_start"][:1]
+    out = [cold_model for x in sig if x["cause"] == "cold_start"][:1]
     attrs = [x for x in sig if x["cause"] in ATTRIBUTES]
     if attrs:
         out.append(max(attrs, key=lambda x: abs(x["effect_pct"]))["cause"])
@@ -292,13 +294,18 @@ def choose_extensions(tests: list[dict]) -> tuple[str, ...]:
 @dataclass(frozen=True)
 class Specification:
     """How the fleet analysis chooses and fits: the attribute test (:data:`ATTRIBUTE_TESTS`),
-    its Holm-adjusted significance level, and the fuel-factor estimator
-    (:data:`~benchkit.fleet.models.FUEL_ESTIMATORS`). The default is benchkit's, fixed before
-    any other file was seen (README, fleet section)."""
+    its Holm-adjusted significance level, the fuel-factor estimator
+    (:data:`~benchkit.fleet.models.FUEL_ESTIMATORS`), the cold-start model (one of
+    :data:`~benchkit.fleet.models.COLD_START_MODELS`), and whether an extension must be
+    confirmed on the half of the test vehicles it was not chosen on
+    (:mod:`benchkit.fleet.confirmation`) before a model uses it. The default is benchkit's,
+    fixed before any other file was seen (README, fleet section)."""
 
     attribute_test: str = "rank"
     alpha: float = ALPHA
     fuel_estimator: str = "huber"
+    cold_start: str = "cold_start"
+    confirm: bool = True
 
     def __post_init__(self):
         if self.attribute_test not in ATTRIBUTE_TESTS:
@@ -307,13 +314,22 @@ class Specification:
             raise ValueError(f"fuel-factor estimator {self.fuel_estimator!r}: one of {sorted(FUEL_ESTIMATORS)}")
         if not 0.0 < self.alpha < 1.0:
             raise ValueError(f"alpha = {self.alpha}: a significance level in (0, 1)")
+        if self.cold_start not in COLD_START_MODELS:
+            raise ValueError(f"cold-start model {self.cold_start!r}: one of {sorted(COLD_START_MODELS)}")
 
 
 def _chosen_on(tr: pd.DataFrame, spec: Specification = Specification()) -> tuple[str, ...]:
-    """The diagnosis run on ``tr`` alone (inner grouped folds): the extensions it chooses."""
+    """The diagnosis run on ``tr`` alone (inner grouped folds): the extensions it chooses, and
+    with ``spec.confirm`` of those chosen on ``tr``'s half A the ones half B confirms
+    (:mod:`benchkit.fleet.confirmation`): what the whole analysis would put in its default model
+    had it seen ``tr`` only."""
+    if spec.confirm:
+        from benchkit.fleet.confirmation import confirmation
+
+        return tuple(confirmation(tr, spec, INNER_FOLDS, seed=1, reverse=False)["extensions"])
     inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
     base, _ = cross_validate(tr, inner, lambda _: (), spec.fuel_estimator)
-    return choose_extensions(diagnose_fleet(tr, base, spec.attribute_test, spec.alpha))
+    return choose_extensions(diagnose_fleet(tr, base, spec.attribute_test, spec.alpha), spec.cold_start)
 
 
 def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_test: str | None = None,
@@ -340,7 +356,14 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
     tests = diagnose_fleet(t, base, spec.attribute_test, spec.alpha)
     sig = [x for x in tests if x["significant"]]
     cause = max(sig, key=lambda x: abs(x["effect_pct"]))["cause"] if sig else "none"
-    exts = choose_extensions(tests)
+    on_all = choose_extensions(tests, spec.cold_start)
+    confirmed = None
+    if spec.confirm:
+        from benchkit.fleet.confirmation import confirmation
+
+        confirmed = confirmation(t, spec, k_folds, seed)
+        confirmed["chosen_on_all_cars_not_on_a"] = [e for e in on_all if e not in confirmed["a_to_b"]["chosen"]]
+    exts = tuple(confirmed["extensions"]) if confirmed is not None else on_all
     out = t[["row", "make", "model", "test_vehicle_id", "ftp_mpg", "hwfet_mpg", "ftp_bag1_mpg", "ftp_bag3_mpg"]].copy()
     out["fold"] = folds
     for name, v in base.items():
@@ -357,7 +380,8 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
                       else f"{k_folds} folds grouped by test vehicle"),
                "attribute_test": spec.attribute_test, "specification": dataclasses.asdict(spec),
                "baseline_params": base_params, "extension_params": ext_params,
-               "extensions": list(exts),
+               "extensions": list(exts), "extensions_chosen_on_all_cars": list(on_all),
+               **({"confirmation": confirmed} if confirmed is not None else {}),
                "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
                "final_model": final.params, "model": final.to_dict(),
                "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records")}

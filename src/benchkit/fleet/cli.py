@@ -130,6 +130,9 @@ def fleet_cmd(
         if x["significant"] and x["cause"] != a.cause:
             result(f"  also significant: {x['cause']}" + (f" ({x['target']})" if "target" in x else "")
                    + f": {x['effect_pct']:+.1f} % per SD, Holm p = {x['p_holm']:.2g}", as_json)
+    if "confirmation" in s:
+        for line in _confirmation_lines(s["confirmation"]):
+            result(line, as_json)
     if a.extension:
         result(f"  extended model: {a.extension}", as_json)
         chosen = ", ".join(f"{k} in {v}" for k, v in s["extensions_chosen_in_folds"].items())
@@ -142,6 +145,26 @@ def fleet_cmd(
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")
     if as_json:
         emit_json({**summary, "cars": a.table.to_dict("records"), "cars_scored": s["cars"]})
+
+
+def _confirmation_lines(c: dict) -> list[str]:
+    """The confirmation block (``benchkit.fleet.confirmation``) in a few lines."""
+    h = c["halves"]
+    lines = [f"  confirmation split ({c['rule']}): A {h['A']['test_vehicles']} test vehicles, "
+             f"B {h['B']['test_vehicles']}"]
+    for key, (one, other), note in (("a_to_b", ("A", "B"), "decides the default model"),
+                                     ("b_to_a", ("B", "A"), "for information")):
+        if key not in c:
+            continue
+        r = c[key]
+        refused = "; ".join(f"{e} refused ({why})" for e, why in r["refused"].items())
+        lines.append(f"    chosen on {one}: {', '.join(r['chosen']) or 'none'}; confirmed on {other}: "
+                     f"{', '.join(r['confirmed']) or 'none'}" + (f"; {refused}" if refused else "")
+                     + (f" ({r['note']})" if "note" in r else "") + f" [{note}]")
+    if c.get("chosen_on_all_cars_not_on_a"):
+        lines.append(f"    chosen on all cars but not on half A, so not in the default model: "
+                     f"{', '.join(c['chosen_on_all_cars_not_on_a'])}")
+    return lines
 
 
 def _errors_line(summary: dict, prefix: str) -> str:
