@@ -22,12 +22,15 @@ cause named is the significant one (adjusted p < :data:`ALPHA`) with the largest
 cold start's in points of bag-1 error, an attribute's in points of FTP or HWFET error per
 standard deviation of the attribute; the extended model applies the cold-start extension where
 that is significant and the one significant attribute with the largest effect (one only: the
-attributes are correlated, N/V ratio with axle ratio for one). Where the diagnosis of the
-whole table names nothing, there is no extended model to report.
+attributes are correlated, N/V ratio with axle ratio for one). With the default specification
+(``confirm``) only the extensions that the confirmation split confirms enter it: chosen so on
+half A of the test vehicles, confirmed on half B (:mod:`benchkit.fleet.confirmation`). Where
+that leaves nothing, there is no extended model to report.
 
 The extended model's held-out errors are honest about that choice too: in every fold the
-diagnosis is run again on the training cars alone (an inner grouped 5-fold cross-validation)
-and the extensions it chooses there are the ones fitted and judged (nested cross-validation).
+choice (the diagnosis and, with ``confirm``, the confirmation on the halves of the training
+cars) is made again on the training cars alone (inner grouped 5-fold cross-validations) and
+the extensions it chooses there are the ones fitted and judged (nested cross-validation).
 
 How the diagnosis tests and fits is a :class:`Specification` (attribute test, alpha, fuel-factor
 estimator); what choosing one on the same table costs is measured by
