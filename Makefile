@@ -27,7 +27,7 @@ maps: reduce
 # the bundled sample drum folder has the paper's situation: oil warming from 69 °C, a TCU schedule
 # that is not the generated variogram (its ratio tracking 10 % higher)
 drums: $(STAMP)
-	$(BIN)/benchkit sample-drum --out drums/paper-car --effect oil_temperature=1 --effect ratio_tracking=0.10 --if-missing
+	$(BIN)/benchkit sample-drum --out drums/virtual-drum --effect oil_temperature=1 --effect ratio_tracking=0.10 --if-missing
 
 pipeline: sample drums
 	$(BIN)/benchkit pipeline --raw raw --processed processed --drums drums --sweeps examples

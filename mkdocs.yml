@@ -17,6 +17,7 @@ nav:
   - Engine model: engine-model.md
   - Virtual drum: virtual-drum.md
   - Sweeps: sweep.md
+  - Report: report.md
   - Readings of the paper: paper-readings.md
   - Validation: validation.md
   - Benchmarks: benchmarks.md

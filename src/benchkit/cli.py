@@ -99,7 +99,7 @@ def sample(
 
 @app.command("sample-drum")
 def sample_drum(
-    out: Path = typer.Option(Path("drums/paper-car"), "--out", help="Drum folder to write."),
+    out: Path = typer.Option(Path("drums/virtual-drum"), "--out", help="Drum folder to write."),
     effect: list[str] = typer.Option([], "--effect", help="Hidden effect NAME=SIZE, repeatable: oil_temperature, "
                                                           "ratio_tracking, speed_interpolation, engine_map, road_load."),
     seed: int = typer.Option(7, "--seed", help="Random seed."),

@@ -45,7 +45,7 @@ def test_build_reports_a_broken_campaign_and_builds_the_rest(runner, processed_r
     assert out["failed"][0]["campaign"] == CAMPAIGN and "Parquet" in out["failed"][0]["error"]
 
 
-def test_maps_speed_prints_the_table_and_writes_three_pngs(runner, built, tmp_path):
+def test_maps_speed_prints_the_table_and_writes_four_pngs(runner, built, tmp_path):
     plots = tmp_path / "plots"
     res = runner.invoke(app, ["maps", "--speed", "2000", "--processed", str(built), "--plots-dir", str(plots)])
     assert res.exit_code == 0, res.output
@@ -54,7 +54,8 @@ def test_maps_speed_prints_the_table_and_writes_three_pngs(runner, built, tmp_pa
     assert [ln.split("|")[0].strip() for ln in lines[3:]] == ["0.378", "0.7", "1.05", "1.5", "2.631"]
     assert "87.71 %" in res.stderr
     names = sorted(p.name for p in plots.iterdir())
-    assert names == ["fig4_torque_loss_r0.378.png", "fig5_efficiency_n2000.png", "fig6_efficiency_r0.700.png"]
+    assert names == ["bound_width_r0.378.png", "fig4_torque_loss_r0.378.png", "fig5_efficiency_n2000.png",
+                     "fig6_efficiency_r0.700.png"]
     assert all((plots / n).read_bytes()[:8] == PNG_MAGIC for n in names)
 
 

@@ -50,5 +50,5 @@ def test_2000_band_reproduces_the_papers_features(sample_show):
 @pytest.mark.slow
 def test_sample_plots_written(sample_show):
     obj, root = sample_show
-    assert len(obj["plots"]) == 3
+    assert len(obj["plots"]) == 4  # Figures 4-6 and the bound width
     assert all((root / "plots" / p.split("/")[-1]).read_bytes()[:4] == b"\x89PNG" for p in obj["plots"])

@@ -43,7 +43,8 @@ def diagnose_cmd(
     dest = out or processed / "diagnosis" / folder.name
     result = {**dg.to_json(), "map": {"campaign": art.maps.campaign, "version": art.version,
                                       "content_sha256": art.manifest["content_sha256"]}}
-    result["plots"] = [str(p) for p in plot_diagnosis(dg.samples, dg.conditions, dg.cause, dest)]
+    plots = plot_diagnosis(dg.samples, dg.conditions, dg.cause, dest, dg.cause_effect, dg.torque_top_nm)
+    result["plots"] = [str(p) for p in plots]
     if dg.cause != "none":
         from benchkit.diagnose.store import save_extension
         from benchkit.maps.inputs import raw_tree_sha256

@@ -1,4 +1,5 @@
-"""Diagnosis plots: the named cause's residual against its covariate; error before and after."""
+"""Diagnosis plots: the named cause's residual against its covariate, with the residual its fitted
+extension predicts drawn over the points; the forecast error before and after."""
 
 from __future__ import annotations
 
@@ -19,7 +20,47 @@ COVARIATE = {
 }
 
 
-def plot_diagnosis(samples: pd.DataFrame, conditions: list[dict], cause: str, folder: str | Path) -> list[Path]:
+
+def fitted_residual(cause: str, effect: dict, samples: pd.DataFrame, torque_top_nm: float | None = None) -> np.ndarray:
+    """The residual (``COVARIATE[cause][1]``) that the cause's fitted effect predicts per sample.
+
+    The regressions of ``benchkit.diagnose.causes``: road load gear x (df0 + df1 u + df2 u²),
+    oil temperature k x map loss x (oil - 80 °C), speed interpolation w x (interpolated -
+    piecewise), engine map bias + bias_per_load x T_e / T_top (needs ``torque_top_nm``), ratio
+    tracking bias + per_kmh x u.
+    """
+    u = samples["speed_kmh"].to_numpy(float)
+    e = effect
+    if cause == "road_load":
+        return samples["gear_m"].to_numpy(float) * (e["df0_n"] + e["df1_n_per_kmh"] * u + e["df2_n_per_kmh2"] * u * u)
+    if cause == "oil_temperature":
+        return e["loss_change_per_k"] * (samples["map_loss_nm"] * (samples["oil_temp_c"] - 80.0)).to_numpy(float)
+    if cause == "speed_interpolation":
+        return e["weight"] * samples["interp_minus_piecewise_nm"].to_numpy(float)
+    if cause == "engine_map":
+        if torque_top_nm is None:
+            raise ValueError("the engine-map residual needs the engine's top torque (torque_top_nm)")
+        return e["bias"] + e["bias_per_load"] * samples["engine_torque_nm"].to_numpy(float) / torque_top_nm
+    if cause == "ratio_tracking":
+        return e["log_ratio_bias"] + e["log_ratio_per_kmh"] * u
+    raise ValueError(f"no fitted residual for cause '{cause}'")
+
+
+def _binned(x: np.ndarray, y: np.ndarray, n_bins: int = 25) -> tuple[np.ndarray, np.ndarray]:
+    """Mean x and mean y in up to ``n_bins`` bins of equal sample count along x (sorted by x)."""
+    order = np.argsort(x, kind="stable")
+    parts = [p for p in np.array_split(order, min(n_bins, len(order))) if len(p)]
+    return np.array([x[p].mean() for p in parts]), np.array([y[p].mean() for p in parts])
+
+
+def plot_diagnosis(samples: pd.DataFrame, conditions: list[dict], cause: str, folder: str | Path,
+                   effect: dict | None = None, torque_top_nm: float | None = None) -> list[Path]:
+    """``residual_vs_covariate.png`` and ``error_before_after.png`` in ``folder``.
+
+    ``effect``: the named cause's fitted effect (``CauseTest.effect``); with it the residual the
+    extension predicts (:func:`fitted_residual`) is drawn over the points, as a line through its
+    mean per bin of the covariate, beside the measured residual's mean per bin.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -34,6 +75,13 @@ def plot_diagnosis(samples: pd.DataFrame, conditions: list[dict], cause: str, fo
     s = samples.sample(min(len(samples), 4000), random_state=0) if len(samples) else samples
     ax.scatter(s[x], s[y], s=3, alpha=0.4)
     ax.axhline(0, color="k", lw=0.8)
+    if effect is not None and cause == show and len(samples):
+        xs = samples[x].to_numpy(float)
+        bx, by = _binned(xs, samples[y].to_numpy(float))
+        ax.plot(bx, by, "o", color="k", ms=4, label="measured residual, mean per bin")
+        fx, fy = _binned(xs, fitted_residual(cause, effect, samples, torque_top_nm))
+        ax.plot(fx, fy, "-", color="tab:red", lw=2.0, label="fitted extension's predicted residual")
+        ax.legend(loc="best", fontsize=8)
     ax.set_xlabel(xl)
     ax.set_ylabel(yl)
     ax.set_title(f"residual against the covariate of '{show}' (training tests)" + ("" if cause == show else ": no cause named"))

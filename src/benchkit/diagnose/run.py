@@ -39,6 +39,13 @@ class Diagnosis:
     #: per test: the logged torque against Eq. 1 at the logged throttle (``diagnose.consistency``)
     throttle_checks: list[dict] = field(default_factory=list)
     samples: pd.DataFrame | None = field(default=None, repr=False)
+    #: the driveline's top engine torque [N·m] (the engine-map cause's load is T_e / T_top)
+    torque_top_nm: float | None = None
+
+    @property
+    def cause_effect(self) -> dict | None:
+        """The named cause's fitted effect (its extension's parameters); None when none is named."""
+        return next((t.effect for t in self.tests if t.cause == self.cause), None)
 
     @property
     def throttle_disagreements(self) -> list[dict]:
@@ -116,7 +123,7 @@ def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagn
                      evidence=evidence, extension=ext_text, extended_max_abs_error_pct=max_err("extended_l_per_100km"),
                      tests=tests, causes_ranked=[c.cause for c in named], attribution_pct=attribution,
                      excluded=d.excluded, throttle_checks=[throttle_torque_check(t, dl.engine) for t in d.tests],
-                     samples=samples)
+                     samples=samples, torque_top_nm=float(max(dl.engine.max_torque_nm)))
 
 
 __all__ = ["CAUSES", "Diagnosis", "diagnose", "diagnose_drum", "split"]

@@ -34,6 +34,11 @@ from benchkit.reduce.campaign import (
 )
 
 STATE_FILE = "pipeline/state.json"
+#: the file ``benchkit sample-drum`` writes into every virtual drum folder (benchkit.virtual.drum)
+VIRTUAL_DRUM_MARKER = "virtual_truth.json"
+#: part of a diagnosis' inputs key: raised when what the pipeline writes for a diagnosis changes
+#: (2: the drum folder's origin and the fitted extension's curve), so older ones are redone
+DIAGNOSIS_OUTPUT = 2
 DEFAULT_CONDITIONS = (("nedc", "driver"), ("hwfet", "driver"), ("const90", "cruise"))
 
 
@@ -193,7 +198,7 @@ def _diagnoses(processed: Path, drums: Path, campaigns: list[str], summ: Pipelin
     art = find_artefact(processed, campaign)
     looks = None
     for f in folders:
-        key = raw_tree_sha256(f) + ":" + art.manifest["content_sha256"] + ":" + __version__
+        key = raw_tree_sha256(f) + ":" + art.manifest["content_sha256"] + ":" + __version__ + f":{DIAGNOSIS_OUTPUT}"
         dest = processed / "diagnosis" / f.name
         done = dest / "diagnosis.json"
         if done.is_file():
@@ -210,11 +215,17 @@ def _diagnoses(processed: Path, drums: Path, campaigns: list[str], summ: Pipelin
         except (InputError, ValueError) as exc:
             summ.errors.append(f"diagnose {f.name}: {exc}")
             continue
-        plots = plot_diagnosis(dg.samples, dg.conditions, dg.cause, dest)
+        plots = plot_diagnosis(dg.samples, dg.conditions, dg.cause, dest, dg.cause_effect, dg.torque_top_nm)
         atomic_write_json(done, {**dg.to_json(), "inputs_key": key, "map": {"campaign": campaign, "version": art.version},
-                                 "plots": [str(p) for p in plots]})
+                                 "plots": [str(p) for p in plots], "drum_folder": drum_folder_info(f)})
         summ.diagnosed.append({"folder": f.name, "cause": dg.cause, "baseline_max_abs_error_pct":
                                dg.baseline_max_abs_error_pct, "extended_max_abs_error_pct": dg.extended_max_abs_error_pct})
+
+
+def drum_folder_info(folder: Path) -> dict:
+    """Where a diagnosed drum folder is and whether it is virtual: ``benchkit sample-drum`` writes
+    ``virtual_truth.json`` (the hidden effects) into every folder it makes, a lab's folder has none."""
+    return {"path": str(folder), "virtual": (folder / VIRTUAL_DRUM_MARKER).is_file()}
 
 
 def _sweeps(processed: Path, folder: Path, summ: PipelineSummary, backend: Backend | None) -> None:
@@ -298,7 +309,7 @@ def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, s
         return
     be = backend or InProcessBackend()
     for out in be.imap_unordered(run_forecast_task, [p[0] for p in pending]):
-        _, c, cond, mode, folder, art = pending[out.index]
+        task, c, cond, mode, folder, art = pending[out.index]
         if out.error:
             summ.errors.append(f"forecast {c} {cond} {mode}: {out.error}")
             continue
@@ -308,9 +319,10 @@ def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, s
         except ValueError as exc:  # a non-finite value in the series: not written, and said so
             summ.errors.append(f"forecast {c} {cond} {mode}: {exc}")
             continue
-        atomic_write_json(folder / "forecast.json", {**f.summary(), "campaign": c, "map_version": art.version,
-                                                     "map_content_sha256": art.manifest["content_sha256"],
-                                                     "preset": preset})
+        atomic_write_json(folder / "forecast.json", {
+            **f.summary(), "campaign": c, "map_version": art.version, "map_content_sha256": art.manifest["content_sha256"],
+            "preset": preset, "engine_option": getattr(task.car, "notes", {}).get("engine_option"),
+            "calibration": {"fuel_scale": 1.0, "calibrated": False}, "series": "series.parquet"})
         summ.forecasts_run.append({"campaign": c, "condition": cond, "mode": mode,
                                    "l_per_100km": f.result.l_per_100km})
     summ.forecasts_run.sort(key=lambda d: (d["campaign"], d["condition"], d["mode"]))

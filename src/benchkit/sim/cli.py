@@ -52,7 +52,7 @@ def forecast_cmd(
     from benchkit.maps.artefact import load_lookups
     from benchkit.sim.build import build_driveline
     from benchkit.sim.driver import get_driver
-    from benchkit.sim.forecast import forecast, paper_table, with_fuel_scale
+    from benchkit.sim.forecast import CALIBRATE_ON, forecast, paper_table, with_fuel_scale
 
     try:
         get_driver(mode.value)
@@ -66,7 +66,7 @@ def forecast_cmd(
            "method": method.value, "vehicle": dl.name, "schedule": dl.schedule.source, "fuel_scale": fuel_scale}
     if all_:
         table = paper_table(dl, look["lower"].torque_loss_nm, look["upper"].torque_loss_nm,
-                            calibrate_on=("const90", "cruise") if calibrate else None)
+                            calibrate_on=CALIBRATE_ON if calibrate else None)
         result(_table_text(table), as_json)
         if as_json:
             emit_json({**table, "source": src})

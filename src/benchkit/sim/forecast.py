@@ -28,6 +28,14 @@ PAPER_TABLE = [
     ("const120", "driver", None, 6.73, 7.096),
 ]
 
+#: the condition ``paper_table`` calibrates the one fuel-map factor on (``benchkit forecast --all``)
+CALIBRATE_ON = ("const90", "cruise")
+
+
+def paper_drum_l_per_100km(condition: str, mode: str) -> float | None:
+    """The paper's drum measurement of its car (Tables 4-5) for a whole-cycle condition, or None."""
+    return next((drum for c, m, phase, drum, _ in PAPER_TABLE if (c, m) == (condition, mode) and phase is None), None)
+
 
 @dataclass
 class Forecast:

@@ -171,7 +171,7 @@ def road_load_n(v_kmh: float) -> float:
 def vehicle_doc(standstill: dict) -> dict:
     """``vehicle.json`` (contract section 3) from this module's numbers."""
     return {
-        "name": "paper-car (virtual drum)",
+        "name": "virtual-drum car (modelled on the paper's test car)",
         "curb_mass_kg": CURB_MASS_KG, "payload_kg": PAYLOAD_KG, "wheel_radius_m": WHEEL_RADIUS_M,
         "final_drive_ratio": FINAL_DRIVE, "ratio_min": RATIO_MIN, "ratio_max": RATIO_MAX,
         "road_load": {"f0_n": ROAD_F0_N, "f1_n_per_kmh": ROAD_F1_N_PER_KMH, "f2_n_per_kmh2": ROAD_F2_N_PER_KMH2},

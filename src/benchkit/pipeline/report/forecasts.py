@@ -1,0 +1,127 @@
+"""The forecasts' sections: the table beside the paper's drum values, uncalibrated and calibrated
+columns named so, and the time series of each forecast (from its ``series.parquet``; the report
+never runs the simulator)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from benchkit.pipeline.report.html import esc, fig_img, files, section, table
+from benchkit.sim.forecast import CALIBRATE_ON, paper_drum_l_per_100km
+
+#: the paper-car preset's engines (``benchkit.sim.presets``), for the table's caption
+ENGINE_TEXT = {"scaled-advisor": "the Saturn 1.9 L map scaled to 249 kW",
+               "willans": "benchkit's engine model of a 3.5 L V6",
+               "willans-epa": "benchkit's engine model of a 3.5 L V6, indicated efficiency fitted on the EPA fleet"}
+#: time-series plots per campaign (the first conditions in name order)
+MAX_SERIES_PLOTS = 3
+
+
+def read_forecasts(processed: Path, campaign: str) -> list[tuple[Path, dict]]:
+    """``(folder, forecast.json)`` of every forecast of ``campaign``, by preset and condition."""
+    root = processed / "forecasts" / campaign
+    found = sorted(root.glob("*/*/forecast.json")) if root.is_dir() else []
+    return [(f.parent, json.loads(f.read_text())) for f in found]
+
+
+def uncalibrated(d: dict) -> float:
+    """The forecast with fuel-map factor 1 [L/100 km] (a forecast run with a factor is divided by it)."""
+    return d["l_per_100km"] / (d.get("calibration") or {}).get("fuel_scale", 1.0)
+
+
+def calibration_factor(forecasts: list[dict]) -> float | None:
+    """The one fuel-map factor ``benchkit forecast --all`` fits, drum / forecast on ``CALIBRATE_ON``,
+    from this run's forecast of that condition (None when the run has none). Fuel is the fuel map
+    integrated along the run and nothing else depends on it, so a forecast with factor k is the
+    uncalibrated one times k (``tests/pipeline/test_report.py`` checks this)."""
+    drum = paper_drum_l_per_100km(*CALIBRATE_ON)
+    on = [d for d in forecasts if (d["condition"], d["mode"]) == CALIBRATE_ON]
+    return drum / uncalibrated(on[0]) if on and drum else None
+
+
+def _pct(value: float, ref: float | None) -> str:
+    return f"{100 * (value - ref) / ref:+.1f} %" if ref else ""
+
+
+def forecast_table(rep: Path, campaign: str, preset: str, found: list[tuple[Path, dict]]) -> str:
+    docs = [d for _, d in found]
+    paper = preset.startswith("paper-car")  # the drum values are of the paper's car only
+    k = calibration_factor(docs) if paper else None
+    cal = f"calibrated, factor {k:.4f} on {' '.join(CALIBRATE_ON)}" if k else "calibrated"
+    rows = []
+    for _, d in found:
+        u = uncalibrated(d)
+        drum = paper_drum_l_per_100km(d["condition"], d["mode"]) if paper else None
+        lo, hi = d["l_per_100km_range"]
+        here = (d["condition"], d["mode"]) == CALIBRATE_ON
+        rows.append([d["condition"], d["mode"], f"{u:.3f}", f"{lo:.3f} .. {hi:.3f}", f"{drum:.2f}" if drum else "",
+                     _pct(u, drum), f"{k * u:.3f}" if k else "", (_pct(k * u, drum) + (" (fitted here)" if here else ""))
+                     if k else "", d["map_version"], "yes" if d["trace"]["within_tolerance"] else "no"])
+    engine = docs[0].get("engine_option") or "scaled-advisor"
+    caption = (f"Campaign {esc(campaign)}; preset <code>{esc(preset)}</code>, engine <code>{esc(engine)}</code> "
+               f"({esc(ENGINE_TEXT.get(engine, engine))}). <b>Uncalibrated</b>: benchkit's forecast as run, "
+               "fuel-map factor 1; <i>bound maps</i>: the same with the lower and upper loss maps. ")
+    if paper:
+        caption += ("<b>Paper's drum</b>: the paper's Table 4-5 measurements of the paper's car (mean of two drum "
+                    "tests), not a drum folder of this run. ")
+    caption += (f"<b>Calibrated</b>: the uncalibrated forecast times the one fuel-map factor fitted so that "
+                f"{' '.join(CALIBRATE_ON)} matches the paper's drum (as <code>benchkit forecast --all</code>). "
+                if k else f"<b>Calibrated</b>: none (this run has no {' '.join(CALIBRATE_ON)} forecast to fit the "
+                "fuel-map factor on). ")
+    caption += "Errors: (forecast - drum) / drum."
+    return table(["condition", "mode", "uncalibrated L/100 km", "bound maps", "paper's drum",
+                  "uncalibrated error", f"{cal} L/100 km", "calibrated error", "map", "trace ok"], rows, 2, caption)
+
+
+def forecasts_section(processed: Path, campaigns: list[str], rep: Path) -> str:
+    body = []
+    for c in campaigns:
+        found = read_forecasts(processed, c)
+        for preset in sorted({d["preset"] for _, d in found}):
+            mine = [(f, d) for f, d in found if d["preset"] == preset]
+            body.append(forecast_table(rep, c, preset, mine))
+            body.append(files(rep, [f / "forecast.json" for f, _ in mine] + [f / "series.parquet" for f, _ in mine]))
+    return section("forecasts", "Forecasts", body or ["<p class='muted'>No forecast run yet.</p>"])
+
+
+def plot_series(series, title: str) -> str:
+    """Trace against achieved speed, engine speed, CVT ratio and fuel rate over time (embedded PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = series["time_s"]
+    fig, ax = plt.subplots(4, 1, figsize=(10, 8), sharex=True, constrained_layout=True)
+    ax[0].plot(t, series["target_speed_kmh"], "k--", lw=0.8, label="speed trace")
+    ax[0].plot(t, series["vehicle_speed_kmh"], lw=1.0, label="achieved")
+    ax[0].set_ylabel("vehicle speed [km/h]")
+    ax[0].legend(loc="upper left", fontsize=8)
+    for a, col, label in ((ax[1], "engine_speed_rpm", "engine speed [r/min]"), (ax[2], "ratio", "CVT ratio i [-]"),
+                          (ax[3], "fuel_rate_lph", "fuel rate [L/h]")):
+        a.plot(t, series[col], lw=0.8)
+        a.set_ylabel(label)
+    for a in ax:  # from 0, without an offset: a constant-speed run's ripple is not blown up into a curve
+        a.set_ylim(bottom=0)
+        a.ticklabel_format(axis="y", useOffset=False)
+    ax[3].set_xlabel("time [s]")
+    fig.suptitle(title)
+    return fig_img(fig, title)
+
+
+def timeseries_section(processed: Path, campaigns: list[str], rep: Path) -> str:
+    import pyarrow.parquet as pq
+
+    body = []
+    for c in campaigns:
+        for folder, d in read_forecasts(processed, c)[:MAX_SERIES_PLOTS]:
+            path = folder / "series.parquet"
+            if not path.is_file():
+                continue
+            cols = ["time_s", "target_speed_kmh", "vehicle_speed_kmh", "engine_speed_rpm", "ratio", "fuel_rate_lph"]
+            body.append(plot_series(pq.read_table(path, columns=cols).to_pandas(),
+                                    f"{c}, {d['preset']}: {d['condition']} ({d['mode']}), "
+                                    f"{uncalibrated(d):.2f} L/100 km uncalibrated"))
+            body.append(files(rep, [path, folder / "forecast.json"]))
+    return section("timeseries", "Forecast time series", body or ["<p class='muted'>No forecast series.</p>"])
