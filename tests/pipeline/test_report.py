@@ -171,3 +171,24 @@ def test_an_empty_processed_root_has_every_section_saying_so(tmp_path):
     assert list(s.text) == list(SECTION_IDS) and sum(s.imgs.values()) == 0
     assert "No pipeline run" in s.text["last-run"] and "No sweep run" in s.text["sweeps"]
     assert "No forecast" in s.text["forecasts"] and "No drum folder diagnosed" in s.text["diagnosis"]
+
+
+def test_a_constant_speed_series_is_drawn_inside_its_axes(monkeypatch):
+    """A steady run (const90 cruise: ripple of 1e-4 km/h) must neither blow the ripple up nor leave
+    its lines on the frame, where they cannot be seen."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+    import pandas as pd
+
+    import benchkit.pipeline.report.forecasts as fc
+
+    figs = []
+    monkeypatch.setattr(fc, "fig_img", lambda fig, name: figs.append(fig) or "")
+    t = np.arange(0, 600, 0.1)
+    fc.plot_series(pd.DataFrame({"time_s": t, "target_speed_kmh": 90.0, "vehicle_speed_kmh": 90.0 + 1e-4 * np.sin(t),
+                                 "engine_speed_rpm": 1531.4, "ratio": 0.378, "fuel_rate_lph": 7.38}), "steady")
+    for ax in figs[0].axes:
+        lo, hi = ax.get_ylim()
+        top = max(float(np.max(ln.get_ydata())) for ln in ax.get_lines())
+        assert lo == 0.0 and top < 0.95 * hi, ax.get_ylabel()  # clear of the frame by 5 % of the range at least
+    plt.close(figs[0])

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from benchkit.pipeline.report.html import esc, fig_img, files, section, table
 from benchkit.sim.forecast import CALIBRATE_ON, paper_drum_l_per_100km
 
@@ -102,8 +104,10 @@ def plot_series(series, title: str) -> str:
                           (ax[3], "fuel_rate_lph", "fuel rate [L/h]")):
         a.plot(t, series[col], lw=0.8)
         a.set_ylabel(label)
-    for a in ax:  # from 0, without an offset: a constant-speed run's ripple is not blown up into a curve
-        a.set_ylim(bottom=0)
+    for a in ax:  # from 0 to 8 % above the largest value, without an offset: a constant-speed
+        # run's ripple is not blown up into a curve, nor is its line left on the frame
+        top = max(float(np.nanmax(ln.get_ydata())) for ln in a.get_lines())
+        a.set_ylim(0, 1.08 * top if top > 0 else 1.0)
         a.ticklabel_format(axis="y", useOffset=False)
     ax[3].set_xlabel("time [s]")
     fig.suptitle(title)
