@@ -12,6 +12,7 @@ import re
 import shutil
 import subprocess
 from html.parser import HTMLParser
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -134,6 +135,9 @@ def test_forecast_columns_are_labelled_and_the_calibrated_one_is_the_factor_time
 def test_diagnosis_says_the_drum_folder_is_virtual(report):
     d = json.loads((report.parent.parent / "diagnosis/virtual-drum/diagnosis.json").read_text())
     assert d["drum_folder"]["virtual"] is True
+    # neither the folder nor the car in it is named like the paper's car (the preset paper-car)
+    car = json.loads((Path(d["drum_folder"]["path"]) / "vehicle.json").read_text())["name"]
+    assert "paper-car" not in car and "paper-car" not in d["drum_folder"]["path"]
     diag = _sections(report.read_text()).text["diagnosis"]
     assert "Virtual drum folder" in diag and "not the paper's drum tests" in diag
     assert "not eligible" in diag or "not selected" in diag or all(t["eligible"] and t["selected"] for t in d["tests"])
