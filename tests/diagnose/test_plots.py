@@ -80,3 +80,9 @@ def test_oil_curve_is_what_the_cause_test_fitted(tmp_path, captured):
     first = order[:36]  # the first of 25 bins of 900 samples, by oil temperature
     assert bx[0] == pytest.approx(s["oil_temp_c"].to_numpy()[first].mean())
     assert by[0] == pytest.approx(pred[first].mean())
+
+
+def test_every_cause_has_a_fitted_residual_and_a_covariate():
+    from benchkit.diagnose.causes import CAUSES
+
+    assert set(dplots.FITTED_RESIDUAL) == set(CAUSES) == set(dplots.COVARIATE)

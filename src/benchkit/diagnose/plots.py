@@ -20,30 +20,38 @@ COVARIATE = {
 }
 
 
+def _load(s: pd.DataFrame, top: float | None) -> np.ndarray:
+    if top is None:
+        raise ValueError("the engine-map residual needs the engine's top torque (torque_top_nm)")
+    return s["engine_torque_nm"].to_numpy(float) / top
+
+
+def _col(s: pd.DataFrame, name: str) -> np.ndarray:
+    return s[name].to_numpy(float)
+
+
+#: per cause, the residual its fitted effect ``e`` predicts on samples ``s`` (``top``: the engine's
+#: top torque [N·m]): the regressions of ``benchkit.diagnose.causes``
+FITTED_RESIDUAL = {
+    "road_load": lambda e, s, top: _col(s, "gear_m") * (e["df0_n"] + e["df1_n_per_kmh"] * _col(s, "speed_kmh")
+                                                        + e["df2_n_per_kmh2"] * _col(s, "speed_kmh") ** 2),
+    "oil_temperature": lambda e, s, top: e["loss_change_per_k"] * _col(s, "map_loss_nm") * (_col(s, "oil_temp_c") - 80.0),
+    "speed_interpolation": lambda e, s, top: e["weight"] * _col(s, "interp_minus_piecewise_nm"),
+    "engine_map": lambda e, s, top: e["bias"] + e["bias_per_load"] * _load(s, top),
+    "ratio_tracking": lambda e, s, top: e["log_ratio_bias"] + e["log_ratio_per_kmh"] * _col(s, "speed_kmh"),
+}
+
 
 def fitted_residual(cause: str, effect: dict, samples: pd.DataFrame, torque_top_nm: float | None = None) -> np.ndarray:
     """The residual (``COVARIATE[cause][1]``) that the cause's fitted effect predicts per sample.
 
-    The regressions of ``benchkit.diagnose.causes``: road load gear x (df0 + df1 u + df2 u²),
-    oil temperature k x map loss x (oil - 80 °C), speed interpolation w x (interpolated -
-    piecewise), engine map bias + bias_per_load x T_e / T_top (needs ``torque_top_nm``), ratio
-    tracking bias + per_kmh x u.
+    Road load gear x (df0 + df1 u + df2 u²), oil temperature k x map loss x (oil - 80 °C), speed
+    interpolation w x (interpolated - piecewise), engine map bias + bias_per_load x T_e / T_top
+    (needs ``torque_top_nm``), ratio tracking bias + per_kmh x u (:data:`FITTED_RESIDUAL`).
     """
-    u = samples["speed_kmh"].to_numpy(float)
-    e = effect
-    if cause == "road_load":
-        return samples["gear_m"].to_numpy(float) * (e["df0_n"] + e["df1_n_per_kmh"] * u + e["df2_n_per_kmh2"] * u * u)
-    if cause == "oil_temperature":
-        return e["loss_change_per_k"] * (samples["map_loss_nm"] * (samples["oil_temp_c"] - 80.0)).to_numpy(float)
-    if cause == "speed_interpolation":
-        return e["weight"] * samples["interp_minus_piecewise_nm"].to_numpy(float)
-    if cause == "engine_map":
-        if torque_top_nm is None:
-            raise ValueError("the engine-map residual needs the engine's top torque (torque_top_nm)")
-        return e["bias"] + e["bias_per_load"] * samples["engine_torque_nm"].to_numpy(float) / torque_top_nm
-    if cause == "ratio_tracking":
-        return e["log_ratio_bias"] + e["log_ratio_per_kmh"] * u
-    raise ValueError(f"no fitted residual for cause '{cause}'")
+    if cause not in FITTED_RESIDUAL:
+        raise ValueError(f"no fitted residual for cause '{cause}'; causes: {', '.join(FITTED_RESIDUAL)}")
+    return np.asarray(FITTED_RESIDUAL[cause](effect, samples, torque_top_nm), dtype=float)
 
 
 def _binned(x: np.ndarray, y: np.ndarray, n_bins: int = 25) -> tuple[np.ndarray, np.ndarray]:
