@@ -86,3 +86,13 @@ def test_every_cause_has_a_fitted_residual_and_a_covariate():
     from benchkit.diagnose.causes import CAUSES
 
     assert set(dplots.FITTED_RESIDUAL) == set(CAUSES) == set(dplots.COVARIATE)
+
+
+def test_oil_curve_is_the_extensions_no_load_law_once_fitted(captured):
+    """With the extension's coefficient (``no_load_change_per_k``) the curve is its law:
+    k x the map's no-load loss x (oil - 80 °C), written here by hand."""
+    s = _samples().assign(map_no_load_loss_nm=lambda d: 0.6 * d["map_loss_nm"])
+    e = {"loss_change_per_k": 0.004, "no_load_change_per_k": 0.0067}
+    want = 0.0067 * 0.6 * s["map_loss_nm"].to_numpy() * (s["oil_temp_c"].to_numpy() - 80.0)
+    np.testing.assert_allclose(dplots.fitted_residual("oil_temperature", e, s), want, rtol=1e-12)
+

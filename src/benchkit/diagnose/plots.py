@@ -30,12 +30,20 @@ def _col(s: pd.DataFrame, name: str) -> np.ndarray:
     return s[name].to_numpy(float)
 
 
+def _oil_residual(e: dict, s: pd.DataFrame) -> np.ndarray:
+    # the extension's no-load law where the diagnosis fitted it (``no_load_change_per_k``), else
+    # the cause test's regression on the map's whole loss
+    if "no_load_change_per_k" in e:
+        return e["no_load_change_per_k"] * _col(s, "map_no_load_loss_nm") * (_col(s, "oil_temp_c") - 80.0)
+    return e["loss_change_per_k"] * _col(s, "map_loss_nm") * (_col(s, "oil_temp_c") - 80.0)
+
+
 #: per cause, the residual its fitted effect ``e`` predicts on samples ``s`` (``top``: the engine's
 #: top torque [N·m]): the regressions of ``benchkit.diagnose.causes``
 FITTED_RESIDUAL = {
     "road_load": lambda e, s, top: _col(s, "gear_m") * (e["df0_n"] + e["df1_n_per_kmh"] * _col(s, "speed_kmh")
                                                         + e["df2_n_per_kmh2"] * _col(s, "speed_kmh") ** 2),
-    "oil_temperature": lambda e, s, top: e["loss_change_per_k"] * _col(s, "map_loss_nm") * (_col(s, "oil_temp_c") - 80.0),
+    "oil_temperature": lambda e, s, top: _oil_residual(e, s),
     "speed_interpolation": lambda e, s, top: e["weight"] * _col(s, "interp_minus_piecewise_nm"),
     "engine_map": lambda e, s, top: e["bias"] + e["bias_per_load"] * _load(s, top),
     "ratio_tracking": lambda e, s, top: e["log_ratio_bias"] + e["log_ratio_per_kmh"] * _col(s, "speed_kmh"),
@@ -45,7 +53,8 @@ FITTED_RESIDUAL = {
 def fitted_residual(cause: str, effect: dict, samples: pd.DataFrame, torque_top_nm: float | None = None) -> np.ndarray:
     """The residual (``COVARIATE[cause][1]``) that the cause's fitted effect predicts per sample.
 
-    Road load gear x (df0 + df1 u + df2 u²), oil temperature k x map loss x (oil - 80 °C), speed
+    Road load gear x (df0 + df1 u + df2 u²), oil temperature k x map loss x (oil - 80 °C) (the
+    extension's law, k x the map's no-load loss x (oil - 80 °C), once the diagnosis fitted it), speed
     interpolation w x (interpolated - piecewise), engine map bias + bias_per_load x T_e / T_top
     (needs ``torque_top_nm``), ratio tracking bias + per_kmh x u (:data:`FITTED_RESIDUAL`).
     """
