@@ -117,7 +117,7 @@ def test_forecast_columns_are_labelled_and_the_calibrated_one_is_the_factor_time
     s = _sections(report.read_text())
     fc = s.text["forecasts"]
     for needle in ("uncalibrated L/100 km", "uncalibrated error", "calibrated, factor", "calibrated error",
-                   "paper's drum", "preset paper-car", "engine scaled-advisor", "Table 4-5 measurements of the paper's car"):
+                   "paper's drum", "preset paper-car", "engine willans-epa", "Table 4-5 measurements of the paper's car"):
         assert needle in fc, needle
     cruise = json.loads((p / "forecasts/small/paper-car/const90-cruise/forecast.json").read_text())
     eudc = json.loads((p / "forecasts/small/paper-car/eudc-driver/forecast.json").read_text())
@@ -196,3 +196,25 @@ def test_a_constant_speed_series_is_drawn_inside_its_axes(monkeypatch):
         top = max(float(np.max(ln.get_ydata())) for ln in ax.get_lines())
         assert lo == 0.0 and top < 0.95 * hi, ax.get_ylabel()  # clear of the frame by 5 % of the range at least
     plt.close(figs[0])
+
+
+def test_a_damaged_series_file_is_named_in_the_report_not_plotted(report, tmp_path):
+    """A forecast's series.parquet whose data page changed on disk: the report says so, names the
+    file and draws nothing from it (page checksums verified); the rest of the report is built."""
+    import pyarrow.parquet as pq
+
+    from benchkit.pipeline.report import build_report
+
+    root = tmp_path / "p"
+    shutil.copytree(report.parent.parent, root)
+    path = root / "forecasts/small/paper-car/eudc-driver/series.parquet"
+    md = pq.ParquetFile(path).metadata
+    names = [md.schema.column(i).name for i in range(md.num_columns)]
+    col = md.row_group(0).column(names.index("fuel_rate_lph"))
+    data = bytearray(path.read_bytes())
+    data[col.data_page_offset + col.total_compressed_size // 2] ^= 0x40  # inside the page's values
+    path.write_bytes(bytes(data))
+    text = build_report(root).read_text()
+    assert "series.parquet" in text and "CRC" in text and "run the forecast again" in text
+    # one forecast series plot fewer than the intact report's 4 + 2 + 2 + 2 (the damaged one)
+    assert text.count("data:image/png;base64,") == 4 + 1 + 2 + 2

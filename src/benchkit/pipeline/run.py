@@ -93,7 +93,8 @@ def _read_files_unchanged(folder: Path, out_dir: Path) -> bool:
     import pyarrow.parquet as pq
 
     try:
-        runs = pq.read_table(out_dir / "runs.parquet", columns=["file", "sha256"]).to_pylist()
+        runs = pq.read_table(out_dir / "runs.parquet", columns=["file", "sha256"],
+                             page_checksum_verification=True).to_pylist()
     except Exception:  # noqa: BLE001 - unreadable: reduce again
         return False
     for r in runs:

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchkit.io.errors import InputError
+from benchkit.io.parquet import read_parquet
 from benchkit.pipeline.report.html import esc, fig_img, files, section, table
 from benchkit.sim.forecast import CALIBRATE_ON, paper_drum_l_per_100km
 
@@ -115,8 +117,6 @@ def plot_series(series, title: str) -> str:
 
 
 def timeseries_section(processed: Path, campaigns: list[str], rep: Path) -> str:
-    import pyarrow.parquet as pq
-
     body = []
     for c in campaigns:
         for folder, d in read_forecasts(processed, c)[:MAX_SERIES_PLOTS]:
@@ -124,8 +124,12 @@ def timeseries_section(processed: Path, campaigns: list[str], rep: Path) -> str:
             if not path.is_file():
                 continue
             cols = ["time_s", "target_speed_kmh", "vehicle_speed_kmh", "engine_speed_rpm", "ratio", "fuel_rate_lph"]
-            body.append(plot_series(pq.read_table(path, columns=cols).to_pandas(),
-                                    f"{c}, {d['preset']}: {d['condition']} ({d['mode']}), "
-                                    f"{uncalibrated(d):.2f} L/100 km uncalibrated"))
+            try:  # page checksums verified: a damaged file is named, never plotted
+                series = read_parquet(path, if_broken="run the forecast again")[cols]
+            except InputError as e:
+                body.append(f"<p class='bad'>{esc(str(e))}</p>")
+                continue
+            body.append(plot_series(series, f"{c}, {d['preset']}: {d['condition']} ({d['mode']}), "
+                                            f"{uncalibrated(d):.2f} L/100 km uncalibrated"))
             body.append(files(rep, [path, folder / "forecast.json"]))
     return section("timeseries", "Forecast time series", body or ["<p class='muted'>No forecast series.</p>"])
