@@ -50,7 +50,8 @@ cycles = ["ece15.csv"]
     return path
 
 
-#: 2 x 2 x 2 x 2 = 16 variants; ratio_max 0.3 lies below the base ratio_min 0.378, so 8 fail
+#: 2 x 2 x 2 x 2 = 16 variants; ratio_max 0.3 lies below a car's physical range (and below the base
+#: ratio_min 0.378), so 8 fail
 #: before they run; engine_scale makes two driveline groups (the variogram is regenerated)
 BODY = '''final_drive_ratio = [5.0, 6.0]
 map_bound = ["lower", "upper"]
@@ -85,7 +86,7 @@ def test_the_same_sweep_gives_identical_rows_on_every_backend(processed, referen
 def test_failed_variants_are_recorded_and_the_rest_run(reference):
     t = reference.table
     bad = t[t["ratio_max"] == 0.3]
-    assert len(bad) == 8 and (bad["error"] == "ratio_min 0.378 must be below ratio_max 0.3").all()
+    assert len(bad) == 8 and (bad["error"] == "ratio_max must be in [0.5, 6] (a car's physical range), got 0.3").all()
     assert bad["l_per_100km"].isna().all()
     good = t[t["ratio_max"] != 0.3]
     assert (good["error"] == "").all() and np.isfinite(good["l_per_100km"]).all()

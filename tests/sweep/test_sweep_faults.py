@@ -184,3 +184,21 @@ def test_an_unwritable_output_or_store_folder_is_a_message_not_a_traceback(proce
     assert r.exit_code == 1 and "Traceback" not in r.output and "the disk is full" in r.output, r.output
     r = sweep(spec, out, "--json")  # the store kept the variant the first run computed
     assert r.exit_code == 0 and '"reused": 1' in r.stdout, r.output
+
+
+def test_a_car_outside_its_physical_range_is_a_failed_design_not_a_result(processed, tmp_path):
+    """A 1e300 kg car ran as a "valid" row of ~5e300 L/100 km: the swept car attributes are held to
+    the car builder's physical ranges (``benchkit.sim.car.RANGES``), and such a variant fails with
+    its reason while the others run."""
+    spec = write_spec(tmp_path, processed, "mass_kg = [1500, 1e300]\nfinal_drive_ratio = [5.6, 40.0]")
+    out = tmp_path / "out"
+    r = sweep(spec, out)
+    assert r.exit_code == 0 and "Traceback" not in r.output, r.output
+    t = pd.read_parquet(out / "results.parquet")
+    ok = t[(t["mass_kg"] == 1500.0) & (t["final_drive_ratio"] == 5.6)]
+    assert len(ok) == 1 and ok["error"].iloc[0] == "" and np.isfinite(ok["l_per_100km"].iloc[0])
+    bad = t.drop(ok.index)
+    assert len(bad) == 3 and bad["l_per_100km"].isna().all()
+    assert (bad.loc[bad["mass_kg"] > 1e299, "error"] == "mass_kg must be in [300, 5000] (a car's physical range), got 1e+300").all()
+    assert bad.loc[(bad["mass_kg"] == 1500.0), "error"].iloc[0] == (
+        "final_drive_ratio must be in [1, 10] (a car's physical range), got 40")

@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from benchkit.sim.car import RANGES as CAR_RANGES
+
 MAP_BOUNDS = {"lower": -1.0, "mean": 0.0, "upper": 1.0}
 
 
@@ -34,6 +36,17 @@ def _non_negative(x) -> str | None:
     return None if x >= 0 else f"must be >= 0, got {x:g}"
 
 
+def _car_range(name: str) -> Callable[[object], str | None]:
+    """The car builder's physical range of ``name`` (``benchkit.sim.car.RANGES``): a mass of
+    1e300 kg is a failed design with its reason, not a row of 5e300 L/100 km."""
+    lo, hi = CAR_RANGES[name]
+
+    def check(x) -> str | None:
+        return None if lo <= x <= hi else f"must be in [{lo:g}, {hi:g}] (a car's physical range), got {x:g}"
+
+    return check
+
+
 def _blend(x) -> str | None:
     return None if -1.0 <= x <= 1.0 else f"must be in [-1, 1], got {x:g}"
 
@@ -48,10 +61,11 @@ def _schedule(x) -> str | None:
 
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
-    Parameter("mass_kg", "kg", "batch", True, _positive, "test mass"),
-    Parameter("final_drive_ratio", "-", "batch", True, _positive, "intermediate x final drive ratio"),
-    Parameter("ratio_min", "-", "batch", True, _positive, "smallest CVT ratio (overdrive end, Eq. 16)"),
-    Parameter("ratio_max", "-", "batch", True, _positive, "largest CVT ratio (launch end, Eq. 16)"),
+    Parameter("mass_kg", "kg", "batch", True, _car_range("mass_kg"), "test mass"),
+    Parameter("final_drive_ratio", "-", "batch", True, _car_range("final_drive_ratio"),
+              "intermediate x final drive ratio"),
+    Parameter("ratio_min", "-", "batch", True, _car_range("ratio_min"), "smallest CVT ratio (overdrive end, Eq. 16)"),
+    Parameter("ratio_max", "-", "batch", True, _car_range("ratio_max"), "largest CVT ratio (launch end, Eq. 16)"),
     Parameter("map_bound", "-", "batch", False, _bound, "CVT loss map: lower, mean or upper bound (Eq. 42)"),
     Parameter("loss_blend", "-", "batch", True, _blend, "between the bound maps: -1 lower, 0 mean, +1 upper"),
     Parameter("schedule_speed_scale", "-", "batch", True, _positive, "factor on the schedule's target input speed"),
