@@ -54,14 +54,22 @@ def test_every_cell_orders_lower_mean_upper(maps):
         "bounds and the mean must sit on the same (CVT input) torque axis")
 
 
+def _margin(m, points: pd.DataFrame) -> np.ndarray:
+    """Per cell, how far beyond its bounds the truth may lie: what the points table itself states,
+    the expanded (k = 2) uncertainty of the mean the bounds are computed from (repeatability,
+    input-equipment loss, torque-sensor calibration), i.e. lower - lower_u95."""
+    return _grid(m, points, "torque_loss_lower_nm") - _grid(m, points, "torque_loss_lower_u95_nm")
+
+
 def test_the_rigs_truth_lies_inside_every_cells_bounds(maps, reduced_points):
     truth = _truth_grid(maps)
-    # Tolerance per cell: the Student-t 95 % half-width of its repeat mean (3 repeats, t = 4.30),
-    # from the points table. The bounds are the mean with the two equipment-loss curves (Eq. 39),
-    # so they carry the mean's repeat noise; they do not cover it. Measured on the sample campaign
-    # and seeds 1..4: 7..14 of 250 cells have the truth just outside [lower, upper], by at most
-    # 0.80 of this half-width; a map left on the set torque axis has 35..48 cells beyond it.
-    tol = _grid(maps, reduced_points, "torque_loss_ci95_high_nm") - _grid(maps, reduced_points, "torque_loss_nm")
+    # The bounds are the mean with the two equipment-loss curves (Eq. 39), so they carry the mean's
+    # repeat noise and the torque sensors' calibration error (the rig draws a gain error per sensor
+    # and campaign); they do not cover those. Tolerance per cell: the reducer's own margin for them
+    # (_margin). The Student-t 95 % half-width of the repeats alone, used before the rig had sensor
+    # calibration errors, misses 0..2 cells by up to 0.02 N·m on the sample campaign and seeds 1..4
+    # (the calibration error, e.g. 170 N·m x 1.4e-4 at ratio 1.5); with the margin none is outside.
+    tol = _margin(maps, reduced_points)
     assert np.isfinite(tol).all() and (tol > 0).all()
     excess = np.maximum(maps.loss_lower_nm - truth, truth - maps.loss_upper_nm)
     out = excess > tol
@@ -78,6 +86,9 @@ def test_a_set_torque_axis_map_misses_the_truth(reduced_points):
     1..3 N·m above what the CVT receives) put the truth at the cell's torque outside many cells."""
     m = build_maps(reduced_points, campaign="paper-sample", settings=BuildSettings(torque_axis="set"))
     truth = _truth_grid(m)
+    excess = np.maximum(m.loss_lower_nm - truth, truth - m.loss_upper_nm)
+    # with the check's own tolerance: 25 cells measured on the sample campaign (24..58 over seeds 1..4)
+    assert (excess > _margin(m, reduced_points)).sum() >= 20
+    # with the Student-t half-width of the repeats alone: 32 (27..55 over seeds 1..4)
     tol = _grid(m, reduced_points, "torque_loss_ci95_high_nm") - _grid(m, reduced_points, "torque_loss_nm")
-    outside = (np.maximum(m.loss_lower_nm - truth, truth - m.loss_upper_nm) > tol).sum()
-    assert outside >= 25  # 37 measured on the sample campaign (35..48 over seeds 1..4)
+    assert (excess > tol).sum() >= 25

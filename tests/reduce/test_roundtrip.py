@@ -1,4 +1,9 @@
-"""Round trip: the reduction recovers the virtual rig's truth within its reported uncertainty."""
+"""Round trip: the reduction recovers the virtual rig's truth within its reported bounds.
+
+How often the truth lies within the expanded uncertainty ``u95`` is a statistical statement about
+many campaigns (the torque sensors' calibration errors are drawn once per campaign, so one campaign's
+points share them): ``tests/reduce/test_uncertainty_coverage.py`` tests it over 30 seeded campaigns.
+"""
 
 from __future__ import annotations
 
@@ -37,22 +42,17 @@ def test_every_point_reduced(reduced):
     assert list(m.columns[: len(POINT_COLUMN_NAMES)]) == POINT_COLUMN_NAMES
 
 
-def test_truth_within_reported_uncertainty(reduced):
-    _, _, m = reduced
-    # the expanded (k = 2) combined uncertainty must cover the true loss and efficiency at *every* point
-    assert ((m["torque_loss_nm"] - m["loss_true"]).abs() <= m["torque_loss_u95_nm"]).all()
-    assert ((m["efficiency"] - m["eff_true"]).abs() <= m["efficiency_u95"]).all()
-
-
 def test_truth_inside_reported_bounds(reduced):
     _, _, m = reduced
-    # the u95 bounds (equipment-loss bounds widened by the expanded statistical uncertainty of the
-    # mean) contain the truth at every point
+    # the u95 bounds (equipment-loss bounds widened by the expanded uncertainty of the mean:
+    # repeatability, input-equipment loss, sensor calibration) contain the truth at every point
     assert ((m["loss_true"] >= m["torque_loss_lower_u95_nm"]) & (m["loss_true"] <= m["torque_loss_upper_u95_nm"])).all()
     assert ((m["eff_true"] >= m["efficiency_lower_u95"]) & (m["eff_true"] <= m["efficiency_upper_u95"])).all()
-    # the paper's bounds alone (Eq. 39 with the two equipment curves) ignore sensor noise in the
-    # mean, so a few points at high ratio, where the bound is only ~0.1 N·m wide, fall just outside;
-    # at least 95 % of points must still lie inside them
+    # the paper's bounds alone (Eq. 39 with the two equipment curves) ignore sensor noise and the
+    # sensors' calibration in the mean, so some points at high ratio, where the bound is only
+    # ~0.1 N·m wide, fall just outside. On these campaigns (the bundled seed) 96.0 % (paper) and
+    # 97.5 % (subaru) lie inside; a campaign whose sensors drew larger gain errors has fewer
+    # (83..94 % on paper seeds 1..4), so this holds for the bundled seed, not for every seed
     inside = (m["loss_true"] >= m["torque_loss_lower_nm"]) & (m["loss_true"] <= m["torque_loss_upper_nm"])
     assert inside.mean() >= 0.95
 

@@ -69,3 +69,28 @@ def test_subaru_truth_replays_the_measurement():
     row = df[df["measured_point"] == 1].iloc[0]
     got = truth.efficiency(row["cvt_pulley_ratio"], row["input_speed_rpm"], row["input_torque_nm"], 80.0)
     assert float(got) == pytest.approx(row["efficiency"], abs=1e-12)  # a grid node is reproduced exactly
+
+
+def test_each_torque_sensor_has_one_calibration_error_inside_its_class(tmp_path):
+    """The rig realises the accuracy class as one gain error per sensor and campaign (rig docstring):
+    recorded in virtual_truth.csv, inside +- class, the same in every run, and applied to every torque
+    the sensor logs; the calibration draws leave every other draw of the campaign as it was."""
+    a = write_campaign(SMALL, tmp_path / "a")["path"]
+    b = write_campaign(replace(SMALL, torque_calibration_error=False), tmp_path / "b")["path"]
+    truth = pd.read_csv(f"{a}/virtual_truth.csv")
+    limit = SMALL.torque_accuracy_class_pct / 100.0
+    for col in ("input_torque_gain_error", "output_torque_gain_error"):
+        assert truth[col].nunique() == 1 and 0 < abs(truth[col].iloc[0]) <= limit
+    assert (pd.read_csv(f"{b}/virtual_truth.csv")[["input_torque_gain_error", "output_torque_gain_error"]] == 0).all().all()
+    g_in, g_out = truth["input_torque_gain_error"].iloc[0], truth["output_torque_gain_error"].iloc[0]
+    idx = pd.read_csv(f"{a}/runs.csv")
+    for kind, gain in (("cvt", None), ("input_equipment", g_in), ("output_equipment", g_out)):
+        f = idx.loc[idx["kind"] == kind, "file"].iloc[0]
+        with_cal, without = pd.read_csv(f"{a}/{f}"), pd.read_csv(f"{b}/{f}")
+        for col in with_cal.columns:
+            if col.endswith("_torque_nm"):
+                g = gain if gain is not None else (g_in if col.startswith("input") else g_out)
+                # both logs are rounded to 1e-4 N·m: at most 5e-5 N·m each (the gain scales one by < 1.001)
+                assert (with_cal[col] - (1 + g) * without[col]).abs().max() <= 1.001e-4, (kind, col)
+            else:
+                assert with_cal[col].equals(without[col])

@@ -48,6 +48,9 @@ class OutputEquipmentLoss:
     source: str  # "runs", "campaign.json" or "paper"
     measured_speed_range_rpm: tuple[float, float] | None = None
     per_speed: list[dict] = field(default_factory=list)
+    #: (speeds [r/min], variances of ln(mean loss) per speed) behind the central curve's fit, or
+    #: None where the curve was not fitted to runs (:meth:`central_standard_uncertainty`)
+    central_log_variance: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     def evaluate(self, speed_rpm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(low, central, high) loss [N·m] at ``speed_rpm``, ordered by value."""
@@ -56,11 +59,30 @@ class OutputEquipmentLoss:
         central = self.central(speed_rpm) if self.central is not None else 0.5 * (low + high)
         return low, np.clip(central, low, high), high
 
+    def central_standard_uncertainty(self, speed_rpm) -> np.ndarray:
+        """Standard uncertainty [N·m] of the central curve at ``speed_rpm``, from its fit.
+
+        The central curve is the least-squares line through ln(mean loss) per set speed; its value
+        at speed n is a linear combination sum_k w_k(n) ln(mean_k) with the regression weights
+        w_k(n) = 1/K + (n - n_mean)(n_k - n_mean) / S_nn, so Var ln T(n) = sum_k w_k(n)² Var ln(mean_k)
+        (growing away from the measured speeds). NaN where the curve was not fitted to runs.
+        """
+        n = np.asarray(speed_rpm, dtype=float)
+        if self.central_log_variance is None or self.central is None:
+            return np.full(n.shape, np.nan)
+        x, var = (np.asarray(a, dtype=float) for a in self.central_log_variance)
+        dx = x - x.mean()
+        w = 1.0 / len(x) + np.multiply.outer(n - x.mean(), dx) / np.sum(dx**2)
+        return self.central(n) * np.sqrt(np.sum(w**2 * var, axis=-1))
+
     def to_dict(self) -> dict:
         return {"source": self.source, "speed": self.speed,
                 "curves": {"first": self.curves[0].to_dict(), "second": self.curves[1].to_dict(),
                            "central": self.central.to_dict() if self.central else None},
-                "measured_speed_range_rpm": self.measured_speed_range_rpm, "per_speed": self.per_speed}
+                "measured_speed_range_rpm": self.measured_speed_range_rpm, "per_speed": self.per_speed,
+                "central_log_variance": (None if self.central_log_variance is None else
+                                         {"speeds_rpm": list(self.central_log_variance[0]),
+                                          "variance": list(self.central_log_variance[1])})}
 
 
 def paper_output_equipment() -> OutputEquipmentLoss:
@@ -102,7 +124,27 @@ def fit_output_equipment(runs: pd.DataFrame, campaign_path: str) -> OutputEquipm
     per_speed = [{k: (float(v) if k != "n" else int(v)) for k, v in r.items()} for r in stats.to_dict("records")]
     return OutputEquipmentLoss(curves=(ExpCurve(a_lo, b_lo), ExpCurve(a_hi, b_hi)), central=ExpCurve(a_c, b_c),
                                speed="output", source="runs",
-                               measured_speed_range_rpm=(float(x.min()), float(x.max())), per_speed=per_speed)
+                               measured_speed_range_rpm=(float(x.min()), float(x.max())), per_speed=per_speed,
+                               central_log_variance=_log_mean_variance(stats, b_c, a_c))
+
+
+def _log_mean_variance(stats: pd.DataFrame, b_c: float, a_c: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Variance of ln(mean loss) at each set speed: the pooled within-speed relative variance of a
+    single run over that speed's run count. Where no speed has two runs, the scatter of the per-speed
+    means about the central curve (K - 2 degrees of freedom) stands in for it; with no degree of
+    freedom left either, the variance is unknown (NaN: the budget then takes the bound half-width)."""
+    x = stats["speed_rpm"].to_numpy(float)
+    n = stats["n"].to_numpy(float)
+    rel_var = (stats["std_nm"].to_numpy(float) / stats["mean_nm"].to_numpy(float)) ** 2
+    dof = np.where(np.isfinite(rel_var), n - 1.0, 0.0)
+    if dof.sum() > 0:
+        var = np.full(len(x), np.sum(dof * np.nan_to_num(rel_var)) / dof.sum()) / n
+    elif len(x) > 2:
+        resid = np.log(stats["mean_nm"].to_numpy(float)) - np.log(a_c) - b_c * x
+        var = np.full(len(x), np.sum(resid**2) / (len(x) - 2))
+    else:
+        var = np.full(len(x), np.nan)
+    return tuple(float(v) for v in x), tuple(float(v) for v in var)
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,9 @@ def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: 
     r["efficiency"] = (t_dc + central) / (t_h_in * gear)  # Eq. 42
     r["efficiency_lower"] = (t_dc + low) / (t_h_in * gear)  # Eq. 42
     r["efficiency_upper"] = (t_dc + high) / (t_h_in * gear)  # Eq. 42
+    # standard uncertainty of the central curve, referred to the input through Eq. 39 (NaN: the
+    # campaign did not measure its equipment, only the bounds are known)
+    r["output_equipment_u_input_nm"] = out.central_standard_uncertainty(eq_speed) / gear
     r["input_equipment_extrapolated"] = inp.extrapolated(n_in) if inp.source == "runs" else False
     if out.measured_speed_range_rpm is not None:
         lo, hi = out.measured_speed_range_rpm
@@ -60,22 +63,27 @@ def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: 
     return r
 
 
-def sensor_uncertainty(sensors: dict, cvt_input_torque_nm, gear_ratio, efficiency):
+def sensor_uncertainty(sensors: dict, cvt_input_torque_nm, efficiency):
     """Standard uncertainty from the torque sensors' accuracy classes (rectangular limits).
 
-    Returns (u_loss [N·m], u_efficiency [-]). Classes are percent of full scale; a missing
-    sensor contributes nothing.
+    A sensor's class is read as its calibrated sensitivity tolerance: the zero is tared before a
+    run, and the error left is a gain error ``g`` of the reading, ``|g| <= class / 100`` (at most
+    class x full scale at full scale), fixed between calibrations (``docs/reduction.md`` §5). The
+    equipment runs are read by the same sensors, so the gain scales T_H,in = T_inc - T_inc,loss
+    and T_dc + T_dc,loss alike: the loss (Eq. 39) is off by T_H,in (g_in - eta g_out) and the
+    efficiency (Eq. 42) by eta (g_out - g_in).
+
+    Returns (u_loss [N·m], u_efficiency [-]). A missing sensor contributes nothing.
     """
 
-    def u(name: str) -> float:
+    def u_gain(name: str) -> float:
         s = sensors.get(name)
-        return 0.0 if s is None else s.full_scale * s.accuracy_class_pct / 100.0 / np.sqrt(3.0)
+        return 0.0 if s is None else s.accuracy_class_pct / 100.0 / np.sqrt(3.0)
 
-    u_in, u_out = u("input_torque_nm"), u("output_torque_nm")
-    # L = T_inc - T_inc,loss - (T_dc + T_dc,loss)/(i i0): dL/dT_inc = 1, dL/dT_dc = -1/(i i0)
-    u_loss = np.sqrt(u_in**2 + (u_out / gear_ratio) ** 2)
-    # eta = (T_dc + ...)/(T_H,in i i0): d eta/dT_inc = -eta/T_H,in, d eta/dT_dc = 1/(T_H,in i i0)
-    u_eff = np.sqrt((efficiency * u_in / cvt_input_torque_nm) ** 2 + (u_out / (cvt_input_torque_nm * gear_ratio)) ** 2)
+    g_in, g_out = u_gain("input_torque_nm"), u_gain("output_torque_nm")
+    t_in, eta = np.abs(np.asarray(cvt_input_torque_nm, float)), np.asarray(efficiency, float)
+    u_loss = t_in * np.sqrt(g_in**2 + (eta * g_out) ** 2)
+    u_eff = np.abs(eta) * np.sqrt(g_in**2 + g_out**2)
     return u_loss, u_eff
 
 
@@ -94,6 +102,22 @@ def flag_outliers(cvt: pd.DataFrame, k: float) -> pd.Series:
     counts = g.transform("size")
     floor = 0.02  # [N·m] below this a deviation is not worth a flag whatever the noise
     return (counts >= 3) & ((cvt["torque_loss_nm"] - med).abs() > np.maximum(k * pooled, floor))
+
+
+def _pooled_std(points: pd.DataFrame, s: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Pooled standard deviation of one repeat, per (nominal ratio, set input speed) (GUM 4.2.4).
+
+    The repeat scatter comes from the output equipment's run-to-run fluctuation and sensor noise,
+    which depend on the shaft speeds, not on the set torque: pooling the torques of a ratio and
+    speed gives sum (n_j - 1) over them degrees of freedom (20 for 10 torques x 3 repeats) where a
+    point's own s has n - 1 = 2, with which k = 2 would cover about 82 %, not 95 %.
+    """
+    dof = np.where((n > 1) & np.isfinite(s), n - 1.0, 0.0)
+    key = [points["ratio_nominal"].to_numpy(), points["input_speed_set_rpm"].to_numpy()]
+    frame = pd.DataFrame({"ss": dof * np.nan_to_num(s) ** 2, "dof": dof})
+    sums = frame.groupby(key)[["ss", "dof"]].transform("sum")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sqrt(np.where(sums["dof"] > 0, sums["ss"] / sums["dof"], np.nan))
 
 
 def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: InputEquipmentLoss,
@@ -122,14 +146,19 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
         p[f"{name}_std{unit}"] = s
         p[f"{name}_ci95_low{unit}"] = p[name + unit] - half * s
         p[f"{name}_ci95_high{unit}"] = p[name + unit] + half * s
-    gear = p["ratio_measured"].to_numpy() * i0
-    u_rep = np.where(n > 1, std["torque_loss_nm"].to_numpy() / np.sqrt(n), np.nan)
-    u_eq = (p["torque_loss_upper_nm"] - p["torque_loss_lower_nm"]).to_numpy() / (2 * np.sqrt(3.0))
+    u_rep = np.where(n > 1, _pooled_std(p, std["torque_loss_nm"].to_numpy(), n) / np.sqrt(n), np.nan)
+    # output equipment: measured by the campaign, its loss is the central curve, uncertain by that
+    # curve's fit (shared by the repeats, so not divided by sqrt n); a run's own fluctuation about
+    # it is in the repeat scatter already. Not measured: anywhere between the bounds (rectangular).
+    u_eq_bounds = (p["torque_loss_upper_nm"] - p["torque_loss_lower_nm"]).to_numpy() / (2 * np.sqrt(3.0))
+    u_eq_fit = mean["output_equipment_u_input_nm"].to_numpy()
+    u_eq = np.where(np.isfinite(u_eq_fit), u_eq_fit, u_eq_bounds)
     u_in = inp.standard_uncertainty(p["input_speed_rpm"].to_numpy())
-    u_sens, u_eff_sens = sensor_uncertainty(sensors, p["cvt_input_torque_nm"].to_numpy(), gear, p["efficiency"].to_numpy())
-    # the bounds cover the equipment loss; the mean itself is uncertain by its repeatability and the
-    # input-equipment loss it used, so the u95 bounds add those (k = 2) outside each bound
-    u_stat = COVERAGE_K * np.sqrt(np.nan_to_num(u_rep) ** 2 + u_in**2)
+    u_sens, u_eff_sens = sensor_uncertainty(sensors, p["cvt_input_torque_nm"].to_numpy(), p["efficiency"].to_numpy())
+    # the bounds cover the equipment loss; the mean itself is uncertain by its repeatability, the
+    # input-equipment loss it used and the sensors' calibration, so the u95 bounds add those (k = 2)
+    # outside each bound
+    u_stat = COVERAGE_K * np.sqrt(np.nan_to_num(u_rep) ** 2 + u_in**2 + u_sens**2)
     p["torque_loss_lower_u95_nm"] = p["torque_loss_lower_nm"] - u_stat
     p["torque_loss_upper_u95_nm"] = p["torque_loss_upper_nm"] + u_stat
     t_in_ = p["cvt_input_torque_nm"].to_numpy()
@@ -144,8 +173,12 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
     p["torque_loss_u95_nm"] = COVERAGE_K * u_c
     t_in = p["cvt_input_torque_nm"].to_numpy()
     eff = p["efficiency"].to_numpy()
-    u_eff_rep = np.where(n > 1, std["efficiency"].to_numpy() / np.sqrt(n), np.nan)
-    u_eff_eq = (p["efficiency_upper"] - p["efficiency_lower"]).to_numpy() / (2 * np.sqrt(3.0))
+    # the repeat scatter is one of torque (N·m, pooled above), so the efficiency's is that over
+    # T_H,in (Eq. 42: eta = 1 - L / T_H,in); pooling the efficiency's own s over the torques would
+    # mix a scatter that grows tenfold from 200 to 20 N·m
+    u_eff_rep = u_rep / t_in
+    u_eff_eq = np.where(np.isfinite(u_eq_fit), u_eq / t_in,  # Eq. 42: eta = 1 - L / T_H,in
+                        (p["efficiency_upper"] - p["efficiency_lower"]).to_numpy() / (2 * np.sqrt(3.0)))
     u_eff_c = np.sqrt(np.nan_to_num(u_eff_rep) ** 2 + u_eff_eq**2 + (eff * u_in / t_in) ** 2 + u_eff_sens**2)
     p["efficiency_u_combined"] = u_eff_c
     p["efficiency_u95"] = COVERAGE_K * u_eff_c

@@ -5,8 +5,23 @@
 comes from one seeded generator, so the same :class:`RigConfig` writes identical files.
 
 Besides the contract's files the rig writes ``virtual_truth.csv`` (one row per run: the
-realised conditions and the true efficiency and losses). ``benchkit reduce`` never reads it;
-the tests compare the reduction against it.
+realised conditions, the true efficiency and losses, and the torque sensors' calibration errors).
+``benchkit reduce`` never reads it; the tests compare the reduction against it.
+
+Torque-sensor calibration (the accuracy class of ``campaign.json``'s ``sensors``). Each torque
+sensor carries one calibration error for the whole campaign, as a real rig does between two
+calibrations: a sensitivity (gain) error ``g``, drawn once per sensor and campaign, uniformly
+in ``+- torque_accuracy_class_pct`` / 100, so that every logged torque of that sensor reads
+``(1 + g)`` times the torque at the flange. The error is at most class x full scale at full
+scale. The zero is tared at standstill before every run (what real rigs do), so there is no
+zero error. The output equipment is driven backwards by the load motor in an ``output_equipment``
+run and logged as a positive loss: the gain is the same in both directions, so that loss too
+reads ``(1 + g)`` times the true one. The draws come from their own generator (seeded from
+``seed``), so the calibration leaves every other draw of the campaign as it was.
+
+Output equipment. The equipment's loss curve is the same for the whole campaign (the
+``output_equipment`` runs measure it); every run, equipment or CVT, draws its own fluctuation
+around it (``RigEquipment.output_spread``, the paper's Figure 3 scatter).
 """
 
 from __future__ import annotations
@@ -57,6 +72,8 @@ class RigConfig:
     input_torque_full_scale_nm: float = 500.0
     output_torque_full_scale_nm: float = 1500.0
     torque_accuracy_class_pct: float = 0.05
+    #: realise the class as a per-campaign gain error of each torque sensor (module docstring)
+    torque_calibration_error: bool = True
     file_format: str = "csv"
     seed: int = 20190101
     equipment: RigEquipment = field(default_factory=RigEquipment)
@@ -110,6 +127,16 @@ def _campaign_json(cfg: RigConfig) -> dict:
     return meta
 
 
+def _calibration_gains(cfg: RigConfig) -> tuple[float, float]:
+    """Sensitivity errors [-] of the input and output torque sensors for the campaign: uniform in
+    +- class / 100, from a generator of their own (module docstring)."""
+    if not cfg.torque_calibration_error:
+        return 0.0, 0.0
+    limit = cfg.torque_accuracy_class_pct / 100.0
+    g = np.random.default_rng([cfg.seed, 1]).uniform(-limit, limit, size=2)
+    return float(g[0]), float(g[1])
+
+
 class _Writer:
     def __init__(self, cfg: RigConfig, folder: Path):
         self.cfg = cfg
@@ -120,6 +147,7 @@ class _Writer:
         self.index: list[dict] = []
         self.truth_rows: list[dict] = []
         self.format = RIG_FORMATS[cfg.file_format]
+        self.gain_in, self.gain_out = _calibration_gains(cfg)
 
     def _settle(self) -> float:
         lo, hi = self.cfg.settle_s
@@ -129,7 +157,8 @@ class _Writer:
         rel = f"runs/{name}.{self.format.extension}"
         self.format.write(self.folder / rel, columns)
         self.index.append({"file": rel, **index_row})
-        self.truth_rows.append({"file": rel, **truth_row})
+        self.truth_rows.append({"file": rel, **truth_row, "input_torque_gain_error": self.gain_in,
+                                "output_torque_gain_error": self.gain_out})
 
     def input_equipment(self, speed: float, rep: int) -> None:
         cfg, rng, t = self.cfg, self.rng, self.t
@@ -139,7 +168,7 @@ class _Writer:
         cols = {
             "time_s": t,
             "input_speed_rpm": np.round(noisy(rng, n_true * approach(t, 0.5, 0.97), cfg.noise.speed_rpm), 2),
-            "input_torque_nm": np.round(noisy(rng, loss * ramp, cfg.noise.input_torque_nm), 4),
+            "input_torque_nm": np.round((1.0 + self.gain_in) * noisy(rng, loss * ramp, cfg.noise.input_torque_nm), 4),
         }
         self._emit(f"ineq_n{speed:04.0f}_rep{rep}", cols,
                    {"kind": "input_equipment", "input_speed_rpm": speed, "repeat": rep},
@@ -152,7 +181,8 @@ class _Writer:
         cols = {
             "time_s": t,
             "output_speed_rpm": np.round(noisy(rng, speed * approach(t, 0.5, 0.97), cfg.noise.speed_rpm), 2),
-            "output_torque_nm": np.round(noisy(rng, loss * approach(t, self._settle(), 0.6), cfg.noise.output_torque_nm), 4),
+            "output_torque_nm": np.round((1.0 + self.gain_out) * noisy(rng, loss * approach(t, self._settle(), 0.6),
+                                                                       cfg.noise.output_torque_nm), 4),
         }
         self._emit(f"outeq_n{speed:04.0f}_g{group}", cols,
                    {"kind": "output_equipment", "output_speed_rpm": speed, "repeat": group},
@@ -182,11 +212,11 @@ class _Writer:
         cols = {
             "time_s": t,
             "input_speed_rpm": np.round(noisy(rng, n_in * speed_ramp, cfg.noise.speed_rpm), 2),
-            "input_torque_nm": np.round(noisy(rng, t_inc * torque_ramp, cfg.noise.input_torque_nm,
-                                              cfg.noise.input_torque_rel), 4),
+            "input_torque_nm": np.round((1.0 + self.gain_in) * noisy(rng, t_inc * torque_ramp, cfg.noise.input_torque_nm,
+                                                                     cfg.noise.input_torque_rel), 4),
             "output_speed_rpm": np.round(noisy(rng, n_out * speed_ramp, cfg.noise.speed_rpm / 4), 3),
-            "output_torque_nm": np.round(noisy(rng, t_dc * torque_ramp, cfg.noise.output_torque_nm,
-                                               cfg.noise.output_torque_rel), 4),
+            "output_torque_nm": np.round((1.0 + self.gain_out) * noisy(rng, t_dc * torque_ramp, cfg.noise.output_torque_nm,
+                                                                       cfg.noise.output_torque_rel), 4),
             "oil_temp_c": np.round(noisy(rng, oil, cfg.noise.oil_temp_c), 3),
         }
         self._emit(f"cvt_r{ratio:.3f}_n{speed:04.0f}_t{torque:03.0f}_rep{rep}", cols,
