@@ -33,7 +33,8 @@ class OutputEquipmentLossSpec(BaseModel):
 
 
 class SensorSpec(BaseModel):
-    """benchkit extension: a torque sensor's accuracy class (percent of full scale)."""
+    """benchkit extension: a torque sensor's full scale [N·m] and accuracy class [%], which the budget reads
+    as the calibrated gain tolerance (class x full scale at full scale; ``docs/reduction.md`` §5)."""
 
     model_config = ConfigDict(extra="allow")
     full_scale: PositiveFloat
