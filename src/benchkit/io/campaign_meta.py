@@ -33,12 +33,17 @@ class OutputEquipmentLossSpec(BaseModel):
 
 
 class SensorSpec(BaseModel):
-    """benchkit extension: a torque sensor's full scale [N·m] and accuracy class [%], which the budget reads
-    as the calibrated gain tolerance (class x full scale at full scale; ``docs/reduction.md`` §5)."""
+    """benchkit extension: a torque sensor's full scale [N·m] and accuracy class [%].
+
+    ``accuracy_of`` says what the class is a percentage of (``docs/reduction.md`` §5):
+    ``full_scale`` (the default, how torque-transducer data sheets state it: an error of at most
+    class x full scale at any reading) or ``reading`` (a calibrated gain tolerance, the zero tared
+    before each run: at most class x the reading)."""
 
     model_config = ConfigDict(extra="allow")
     full_scale: PositiveFloat
     accuracy_class_pct: float = Field(ge=0)
+    accuracy_of: Literal["full_scale", "reading"] = "full_scale"
 
 
 class CampaignMeta(BaseModel):

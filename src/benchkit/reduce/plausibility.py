@@ -70,7 +70,7 @@ def cvt_problems(cvt: pd.DataFrame, i0: float, sensors: dict) -> pd.Series:
     eff = cvt["efficiency"].to_numpy(dtype=float)
     loss = cvt["torque_loss_nm"].to_numpy(dtype=float)
     with np.errstate(all="ignore"):
-        u_loss, _ = sensor_uncertainty(sensors, cvt["cvt_input_torque_nm"].to_numpy(dtype=float), eff)
+        u_loss, _ = sensor_uncertainty(sensors, cvt["cvt_input_torque_nm"].to_numpy(dtype=float), ratio * i0, eff)
     u_loss = np.broadcast_to(np.nan_to_num(u_loss, nan=0.0, posinf=0.0), loss.shape)
     reasons = []
     for k in range(len(cvt)):

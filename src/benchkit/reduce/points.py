@@ -63,28 +63,40 @@ def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: 
     return r
 
 
-def sensor_uncertainty(sensors: dict, cvt_input_torque_nm, efficiency):
+def sensor_uncertainty(sensors: dict, cvt_input_torque_nm, gear_ratio, efficiency):
     """Standard uncertainty from the torque sensors' accuracy classes (rectangular limits).
 
-    A sensor's class is read as its calibrated sensitivity tolerance: the zero is tared before a
-    run, and the error left is a gain error ``g`` of the reading, ``|g| <= class / 100`` (at most
-    class x full scale at full scale), fixed between calibrations (``docs/reduction.md`` §5). The
-    equipment runs are read by the same sensors, so the gain scales T_H,in = T_inc - T_inc,loss
-    and T_dc + T_dc,loss alike: the loss (Eq. 39) is off by T_H,in (g_in - eta g_out) and the
-    efficiency (Eq. 42) by eta (g_out - g_in).
+    Per sensor, as its ``accuracy_of`` states (``SensorSpec``; ``docs/reduction.md`` §5):
+
+    * ``full_scale`` (the default, the data-sheet convention): an error of at most class x full
+      scale at any reading, independent between readings: L = T_inc - T_inc,loss -
+      (T_dc + T_dc,loss) / (i i0) gives dL/dT_inc = 1, dL/dT_dc = -1 / (i i0), and
+      eta = (T_dc + ...) / (T_H,in i i0) gives d eta/dT_inc = -eta / T_H,in,
+      d eta/dT_dc = 1 / (T_H,in i i0);
+    * ``reading``: a calibrated gain error ``g`` of the reading, ``|g| <= class / 100``, the zero
+      tared before every run. The equipment runs are read by the same sensors, so the gain scales
+      T_H,in = T_inc - T_inc,loss and T_dc + T_dc,loss alike: the loss (Eq. 39) is off by
+      T_H,in (g_in - eta g_out) and the efficiency (Eq. 42) by eta (g_out - g_in).
 
     Returns (u_loss [N·m], u_efficiency [-]). A missing sensor contributes nothing.
     """
-
-    def u_gain(name: str) -> float:
+    t_in = np.abs(np.asarray(cvt_input_torque_nm, float))
+    eta = np.asarray(efficiency, float)
+    gear = np.asarray(gear_ratio, float)
+    loss_sq, eff_sq = np.zeros_like(t_in), np.zeros_like(t_in)
+    for name, side in (("input_torque_nm", "in"), ("output_torque_nm", "out")):
         s = sensors.get(name)
-        return 0.0 if s is None else s.accuracy_class_pct / 100.0 / np.sqrt(3.0)
-
-    g_in, g_out = u_gain("input_torque_nm"), u_gain("output_torque_nm")
-    t_in, eta = np.abs(np.asarray(cvt_input_torque_nm, float)), np.asarray(efficiency, float)
-    u_loss = t_in * np.sqrt(g_in**2 + (eta * g_out) ** 2)
-    u_eff = np.abs(eta) * np.sqrt(g_in**2 + g_out**2)
-    return u_loss, u_eff
+        if s is None:
+            continue
+        limit = s.accuracy_class_pct / 100.0 / np.sqrt(3.0)  # rectangular: half-width / sqrt 3
+        if s.accuracy_of == "reading":
+            loss_sq = loss_sq + (t_in * limit * (1.0 if side == "in" else eta)) ** 2
+            eff_sq = eff_sq + (eta * limit) ** 2
+        else:
+            u = s.full_scale * limit
+            loss_sq = loss_sq + (u if side == "in" else u / gear) ** 2
+            eff_sq = eff_sq + ((eta * u / t_in) if side == "in" else u / (t_in * gear)) ** 2
+    return np.sqrt(loss_sq), np.sqrt(eff_sq)
 
 
 def _t95(n: np.ndarray) -> np.ndarray:
@@ -154,7 +166,8 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
     u_eq_fit = mean["output_equipment_u_input_nm"].to_numpy()
     u_eq = np.where(np.isfinite(u_eq_fit), u_eq_fit, u_eq_bounds)
     u_in = inp.standard_uncertainty(p["input_speed_rpm"].to_numpy())
-    u_sens, u_eff_sens = sensor_uncertainty(sensors, p["cvt_input_torque_nm"].to_numpy(), p["efficiency"].to_numpy())
+    gear = p["ratio_measured"].to_numpy() * i0
+    u_sens, u_eff_sens = sensor_uncertainty(sensors, p["cvt_input_torque_nm"].to_numpy(), gear, p["efficiency"].to_numpy())
     # the bounds cover the equipment loss; the mean itself is uncertain by its repeatability, the
     # input-equipment loss it used and the sensors' calibration, so the u95 bounds add those (k = 2)
     # outside each bound

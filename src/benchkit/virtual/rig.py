@@ -8,7 +8,8 @@ Besides the contract's files the rig writes ``virtual_truth.csv`` (one row per r
 realised conditions, the true efficiency and losses, and the torque sensors' calibration errors).
 ``benchkit reduce`` never reads it; the tests compare the reduction against it.
 
-Torque-sensor calibration (the accuracy class of ``campaign.json``'s ``sensors``). Each torque
+Torque-sensor calibration (the accuracy class of ``campaign.json``'s ``sensors``, written with
+``"accuracy_of": "reading"``: the rig states what its sensors do). Each torque
 sensor carries one calibration error for the whole campaign, as a real rig does between two
 calibrations: a sensitivity (gain) error ``g``, drawn once per sensor and campaign, uniformly
 in ``+- torque_accuracy_class_pct`` / 100, so that every logged torque of that sensor reads
@@ -112,10 +113,11 @@ def _campaign_json(cfg: RigConfig) -> dict:
         "oil_temp_tolerance_c": cfg.oil_temp_tolerance_c,
         # benchkit extension (extra keys are allowed): torque-sensor accuracy classes
         "sensors": {
+            # the rig's sensors err by a gain (module docstring), and their campaign says so
             "input_torque_nm": {"full_scale": cfg.input_torque_full_scale_nm,
-                                "accuracy_class_pct": cfg.torque_accuracy_class_pct},
+                                "accuracy_class_pct": cfg.torque_accuracy_class_pct, "accuracy_of": "reading"},
             "output_torque_nm": {"full_scale": cfg.output_torque_full_scale_nm,
-                                 "accuracy_class_pct": cfg.torque_accuracy_class_pct},
+                                 "accuracy_class_pct": cfg.torque_accuracy_class_pct, "accuracy_of": "reading"},
         },
         "generator": {"benchkit_version": __version__, "virtual_rig_truth": cfg.truth, "seed": cfg.seed},
     }
