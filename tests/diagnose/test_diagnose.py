@@ -1,5 +1,5 @@
 """Hidden effects in virtual drum tests: `diagnose` must name each, cut the held-out error by at
-least half when the effect is at least 3 % of fuel, answer `none` on clean data, and name the
+least half when the effect is at least 2 % of fuel, answer `none` on clean data, and name the
 larger of two effects first."""
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def test_hidden_effect_is_named_and_the_extension_gains(effect, size, seed, tmp_
     assert bool(fitted_on) == (effect == "oil_temperature") and not held & set(fitted_on)
     # named alone: a second, spurious cause absorbing part of the effect would fail too
     assert dg.causes_ranked == [effect], [(t.cause, t.share_abs_pct, t.selected, t.p_holm) for t in dg.tests]
-    if size_pct >= 3.0:
+    if size_pct >= 2.0:  # an effect of 2 % of fuel or more
         assert dg.extended_max_abs_error_pct <= 0.5 * dg.baseline_max_abs_error_pct
     out = dg.to_json()
     assert all(c["held_out"] in (True, False) for c in out["conditions"]) and out["extension"]
