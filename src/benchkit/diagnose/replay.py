@@ -19,6 +19,9 @@ torque residual into fuel.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, cast
+
 import numpy as np
 import pandas as pd
 
@@ -73,8 +76,10 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     w_dot = (a * ratio + v * didt) * i0 / r
     t_out = t_shaft - j * w_dot
     t_in = t_out.copy()
+    # CvtLoss is typed for scalars; the map lookups the diagnosis runs on take arrays as well
+    cvt_loss_array = cast(Callable[[np.ndarray, np.ndarray, np.ndarray], Any], dl.cvt_loss)
     for _ in range(50):
-        new = t_out + np.asarray(dl.cvt_loss(ratio, n_e, t_in), dtype=float)
+        new = t_out + np.asarray(cvt_loss_array(ratio, n_e, t_in), dtype=float)
         done = float(np.max(np.abs(new - t_in), initial=0.0)) < 1e-6
         t_in = new
         if done:

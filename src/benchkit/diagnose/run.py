@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -112,7 +113,7 @@ def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagn
         for t in d.tests:
             extended[t.file] = simulate(extend(dl, named, t, ctx), get_cycle(t.condition), t.mode).l_per_100km
     held_files = {t.file for t in held}
-    rows = []
+    rows: list[dict[str, Any]] = []  # Diagnosis.conditions: the contract's JSON rows
     for t in sorted(d.tests, key=lambda t: (t.condition, t.mode, t.repeat)):
         rows.append({"condition": t.condition, "mode": t.mode, "repeat": t.repeat, "file": t.file,
                      "measured_l_per_100km": t.l_per_100km, "forecast_l_per_100km": baseline[t.file],

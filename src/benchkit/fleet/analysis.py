@@ -134,7 +134,7 @@ def vehicle_bootstrap_interval(abs_err: np.ndarray, vehicles: np.ndarray, q: tup
 def _abs_error_summary(out: pd.DataFrame, prefix: str, intervals: bool = True) -> dict:
     """Median and 90th percentile of the |error| columns ``<prefix>_<cycle>_err_pct`` that have
     values, each with its 90 % interval over test vehicles (``..._ci90``) if ``intervals``."""
-    summary = {}
+    summary: dict[str, float | list[float]] = {}
     for cyc in ("ftp", "hwfet", "bag1"):
         col = f"{prefix}_{cyc}_err_pct"
         if col in out and out[col].notna().any():
@@ -272,7 +272,7 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank", 
             tests.append({"cause": attr, "target": target, "evidence": how.format(target=target, col=col),
                           "effect_pct": effect, "p": p, "n": int(ok.sum()), "groups": n_groups})
     family = [x for x in tests if x.get("testable", True)]
-    adj = holm([x["p"] for x in family]) if family else []
+    adj: np.ndarray | list[float] = holm([x["p"] for x in family]) if family else []
     for x, a in zip(family, adj):
         x["p_holm"] = float(a)
         x["significant"] = bool(a < alpha)
@@ -371,7 +371,7 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
     out["fold"] = folds
     for name, v in base.items():
         out[name.replace("x_", "baseline_", 1)] = v
-    ext_params = []
+    ext_params: list[dict] = []
     if exts:
         ext_cols, ext_params = cross_validate(t, folds, lambda tr: _chosen_on(tr, spec), spec.fuel_estimator)
         for name, v in ext_cols.items():

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from benchkit.sim.cycles import get_cycle
 from benchkit.sim.engine import GASOLINE_LHV_J_PER_G
 from benchkit.sim.loop import simulate
 
+if TYPE_CHECKING:
+    from benchkit.maps.lookup import MapLookup
+
 TAUS_S = (30.0, 60.0, 100.0, 150.0, 200.0, 300.0, 500.0, 800.0, 1500.0)
 L100KM_MPG = 235.214583  # L/100 km = this / mpg
 
@@ -37,7 +41,7 @@ class FleetJob:
     """One car: its table row and the generic CVT map, by value (a worker needs no file)."""
 
     row: dict
-    lookup: object  # benchkit.maps.lookup.MapLookup of the generic map
+    lookup: MapLookup  # of the generic map
     map_max_torque_nm: float
     defaults: GenericDefaults
 
@@ -100,7 +104,8 @@ def run_fleet(rows: list[dict], lookup, backend: Backend, *, defaults: GenericDe
             out[res.index] = res.result
         if on_progress:
             on_progress(k, len(jobs))
-    return out
+    assert all(r is not None for r in out), "a backend yields one outcome per task"
+    return [r for r in out if r is not None]
 
 
 def mpg(fuel_l, km):

@@ -70,7 +70,8 @@ def scaled_cvt_loss(loss: CvtLoss, k: float) -> CvtLoss:
     compiled loop can run it; any other loss function is wrapped.
     """
     owner = getattr(loss, "__self__", None)
-    if getattr(loss, "__name__", "") == "torque_loss_nm" and hasattr(owner, "maps") and hasattr(owner, "bound"):
+    if (getattr(loss, "__name__", "") == "torque_loss_nm" and owner is not None and hasattr(owner, "maps")
+            and hasattr(owner, "bound")):
         from benchkit.maps.lookup import MapLookup
 
         return MapLookup(owner.maps.scaled_in_torque(k), owner.method, bound=owner.bound).torque_loss_nm
@@ -141,6 +142,7 @@ def car_driveline(row: dict, cvt_loss: CvtLoss, map_max_torque_nm: float,
     """The generic driveline of one fleet row (see module docstring); ``cycles``: the car's rated
     power is checked against each (``benchkit.sim.car.check_power_for``)."""
     spec = car_spec(row, defaults)
+    assert spec.engine is not None  # car_spec always sets the engine
     k = max(spec.engine.max_torque_nm) / map_max_torque_nm
     return build_car(replace(spec, notes={**spec.notes, "cvt_torque_scale": k}), scaled_cvt_loss(cvt_loss, k),
                      cycles=cycles)

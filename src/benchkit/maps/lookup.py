@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, ClassVar
 
 import numpy as np
 
@@ -63,6 +63,8 @@ class SpeedRule:
     """
 
     kernel_code: int | None = None
+    #: the name it is registered under (set by :func:`register_lookup`)
+    method_name: ClassVar[str]
 
     def __init__(self, speeds_rpm: np.ndarray):
         self.speeds = np.ascontiguousarray(speeds_rpm, dtype=float)
@@ -204,6 +206,7 @@ class MapLookup:
         if type(self.rule).__dict__.get("kernel_code") is None or type(self).torque_loss_nm is not MapLookup.torque_loss_nm:
             return None
         f = np.ascontiguousarray
+        assert self.rule.kernel_code is not None  # the rule's class declares its own code (checked above)
         return LossTables(self.rule.kernel_code, f(self.rule.speeds, dtype=float), f(self.rule.edges, dtype=float),
                           f(self.ratios, dtype=float), f(self.tq, dtype=float), f(self.loss, dtype=float),
                           f(self.slope_hi, dtype=float), f(self.k_lo, dtype=float))

@@ -31,7 +31,7 @@ def _levels(values: np.ndarray, n: int = 12) -> np.ndarray:
     lo, hi = float(np.nanmin(values)), float(np.nanmax(values))
     if hi - lo < 1e-9:
         hi = lo + 1.0
-    return MaxNLocator(n, steps=[1, 2, 5, 10]).tick_values(lo, hi)  # round levels
+    return np.asarray(MaxNLocator(n, steps=[1, 2, 5, 10]).tick_values(lo, hi))  # round levels (an array already)
 
 
 def _panel(ax, x, y, z, levels, filled, cmap: str, fmt: str):

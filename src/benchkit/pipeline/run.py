@@ -18,6 +18,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from benchkit import __version__
 from benchkit.backends.base import Backend
@@ -32,6 +33,9 @@ from benchkit.reduce.campaign import (
     find_campaigns,
     reduce_campaign,
 )
+
+if TYPE_CHECKING:
+    from benchkit.sim.model import CvtLoss, Driveline
 
 STATE_FILE = "pipeline/state.json"
 #: the file ``benchkit sample-drum`` writes into every virtual drum folder (benchkit.virtual.drum)
@@ -262,9 +266,9 @@ def _sweeps(processed: Path, folder: Path, summ: PipelineSummary, backend: Backe
 class ForecastTask:
     """One pipeline forecast, by value: the car, both bound lookups, the condition."""
 
-    car: object  # benchkit.sim.model.Driveline with the mean map
-    lower_loss: object
-    upper_loss: object
+    car: Driveline  # with the mean map
+    lower_loss: CvtLoss
+    upper_loss: CvtLoss
     condition: str
     mode: str
 

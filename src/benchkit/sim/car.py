@@ -201,6 +201,8 @@ def build_car(spec: CarSpec, cvt_loss: CvtLoss, *, cycles=()) -> Driveline:
     for cycle in cycles:
         check_power_for(spec, cycle)
     engine = car_engine(spec)
+    # CarSpec.__post_init__ sets both ends (from n_v_rpm_per_mph) or raises
+    assert spec.ratio_min is not None and spec.ratio_max is not None
     dl = Driveline(name=spec.name, engine=engine, torque_converter=default_torque_converter(spec.stall_k),
                    road=spec.road_load, cvt_loss=cvt_loss, schedule=_PLACEHOLDER, mass_kg=spec.mass_kg,
                    wheel_radius_m=spec.wheel_radius_m, final_drive_ratio=spec.final_drive_ratio,

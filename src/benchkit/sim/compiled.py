@@ -9,6 +9,7 @@ as a function), and its oil-temperature model and the diagnosis's loss laws are 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from benchkit.sim.kernel_inputs import (
 )
 from benchkit.sim.model import CvtLoss, Driveline
 
+if TYPE_CHECKING:
+    from benchkit.maps.lookup import LossTables
+
 __all__ = ["PAR", "IMPLEMENTATIONS", "base_parameters", "can_compile", "cycle_inputs", "loss_tables_of",
            "model_inputs", "run_compiled", "stacked_tables", "tabulate_loss", "warm_up"]
 
@@ -35,7 +39,7 @@ __all__ = ["PAR", "IMPLEMENTATIONS", "base_parameters", "can_compile", "cycle_in
 IMPLEMENTATIONS = ("compiled", "python")
 
 
-def loss_tables_of(loss: CvtLoss | None):
+def loss_tables_of(loss: CvtLoss | None) -> LossTables | None:
     """The :class:`~benchkit.maps.lookup.LossTables` behind ``loss``, or None."""
     owner = getattr(loss, "__self__", None)
     get = getattr(owner, "loss_tables", None)
@@ -78,9 +82,13 @@ class TabulatedLoss:
         return float(out) if np.ndim(out) == 0 else out
 
 
+#: the default torque grid of :func:`tabulate_loss` [N·m]: the paper's test matrix
+_TABULATE_TORQUES_NM = tuple(float(t) for t in range(20, 201, 20))
+
+
 def tabulate_loss(fn: CvtLoss, ratios=(0.378, 0.7, 1.05, 1.5, 2.631),
                   speeds_rpm=(1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
-                  torques_nm=tuple(float(t) for t in range(20, 201, 20))) -> CvtLoss:
+                  torques_nm=_TABULATE_TORQUES_NM) -> CvtLoss:
     """``fn(ratio, speed_rpm, torque_nm)`` as a map lookup the kernel can run (default grid: the
     paper's test matrix); returns the lookup's ``torque_loss_nm``."""
     return TabulatedLoss(fn, ratios, speeds_rpm, torques_nm).torque_loss_nm
@@ -90,10 +98,11 @@ def stacked_tables(mean: CvtLoss, lower: CvtLoss | None = None, upper: CvtLoss |
     """The kernel's map tables (rule, speeds, edges, ratios, torques, loss, slope, k) with the
     mean, lower and upper maps stacked on a first axis; None where they cannot be compiled or
     do not share one grid and rule. Missing bounds repeat the mean map."""
-    tabs = [loss_tables_of(f) if f is not None else None for f in (mean, lower, upper)]
-    if tabs[0] is None or (lower is not None and tabs[1] is None) or (upper is not None and tabs[2] is None):
+    found = [loss_tables_of(f) if f is not None else None for f in (mean, lower, upper)]
+    first = found[0]
+    if first is None or (lower is not None and found[1] is None) or (upper is not None and found[2] is None):
         return None
-    tabs = [t if t is not None else tabs[0] for t in tabs]
+    tabs = [t if t is not None else first for t in found]
     m = tabs[0]
     for t in tabs[1:]:
         same = (t.speed_rule == m.speed_rule and t.loss_nm.shape == m.loss_nm.shape
@@ -161,7 +170,8 @@ def model_inputs(m: Driveline, mode: str) -> tuple:
 
 
 def map_input(maps: tuple, interp_weight: float = 0.0) -> MapIn:
-    return MapIn(*maps, float(interp_weight))
+    values = (*maps, float(interp_weight))
+    return MapIn(*values)
 
 
 def base_parameters(m: Driveline, nv: int = 1) -> np.ndarray:
@@ -184,8 +194,9 @@ def _prefer_fork_safe_threads() -> None:
     from numba.np.ufunc import parallel
 
     started = getattr(parallel, "_is_initialized", True)  # numba's private flag; if it goes, leave the layer alone
-    if numba.config.THREADING_LAYER == "default" and not started:
-        numba.config.THREADING_LAYER = "forksafe"
+    # numba.config sets its options at import time, from the environment: invisible to mypy
+    if numba.config.THREADING_LAYER == "default" and not started:  # type: ignore[attr-defined]
+        numba.config.THREADING_LAYER = "forksafe"  # type: ignore[attr-defined]
 
 
 def _kernel(implementation: str):
@@ -221,7 +232,8 @@ def run_compiled(m: Driveline, cycle: Cycle, mode: str, dt_s: float, par: np.nda
 
         _prefer_fork_safe_threads()
         before = numba.get_num_threads()
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        # numba.config sets its options at import time, from the environment: invisible to mypy
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         try:
             out = k.run_variants_threaded(par, veh, drv, cyc, eng, tcv, sch, mp, oil)
         finally:

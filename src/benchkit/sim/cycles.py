@@ -67,6 +67,8 @@ CONST_DURATION_S = float(_MANIFEST["constant"]["duration_s"])
 FTP75_WEIGHTS = dict(_MANIFEST["cycles"]["ftp75"]["weights"])
 
 _KMH_PER_MPS = 3.6
+#: why ``Cycle.grade`` is an array wherever it is read (the field is Optional only for the constructor)
+_GRADE_SET = "Cycle.__post_init__ replaces a grade of None by zeros"
 #: tolerance [s] for times that should coincide (phase bounds, query times at the ends)
 _TIME_TOL_S = 1e-9
 
@@ -221,6 +223,7 @@ class Cycle:
         """
         t = np.asarray(t_s, dtype=np.float64)
         self._check_times(t)
+        assert self.grade is not None, _GRADE_SET
         g = np.interp(t, self.time_s, self.grade)
         return float(g) if g.ndim == 0 else g
 
@@ -251,6 +254,7 @@ class Cycle:
         a = max(a, float(self.time_s[0]))
         b = min(b, float(self.time_s[-1]))
         t = self.time_s
+        assert self.grade is not None, _GRADE_SET
         inner = (t > a + _TIME_TOL_S) & (t < b - _TIME_TOL_S)
         tt = np.concatenate(([a], t[inner], [b]))
         vv = np.interp(tt, t, self.speed_kmh)
@@ -314,6 +318,7 @@ class Cycle:
         tt = t0 + dt * np.arange(n + 1)
         tt = tt[tt < t1 - 1e-9 * max(1.0, dt)]
         tt = np.append(tt, t1)
+        assert self.grade is not None, _GRADE_SET
         return replace(self, time_s=tt, speed_kmh=np.interp(tt, self.time_s, self.speed_kmh),
                        grade=np.interp(tt, self.time_s, self.grade))
 
@@ -323,11 +328,15 @@ def _concat(name: str, parts: list[tuple[Cycle, str | None]], source: str) -> Cy
 
     ``parts`` pairs each cycle with the phase name it gets (``None`` keeps its own phases).
     """
-    ts, vs, gs, phases = [], [], [], {}
+    ts: list[np.ndarray] = []
+    vs: list[np.ndarray] = []
+    gs: list[np.ndarray] = []
+    phases: dict[str, tuple[float, float]] = {}
     offset = 0.0
     for i, (c, pname) in enumerate(parts):
         t = c.time_s - c.time_s[0] + offset
         v, g = c.speed_kmh, c.grade
+        assert g is not None, _GRADE_SET
         if i > 0:
             if not (math.isclose(v[0], vs[-1][-1]) and math.isclose(g[0], gs[-1][-1])):
                 raise ValueError(f"cannot join '{c.name}' to the previous part: speed "
@@ -532,8 +541,12 @@ def _from_manifest(name: str, entry: dict) -> Cycle:
     return replace(_fastsim(file), name=name, phases=phases)
 
 
+def _manifest_builder(name: str, entry: dict) -> Callable[[], Cycle]:
+    return lambda: _from_manifest(name, entry)
+
+
 for _name, _entry in _MANIFEST["cycles"].items():
-    register_cycle(_name)(lambda n=_name, e=_entry: _from_manifest(n, e))
+    register_cycle(_name)(_manifest_builder(_name, _entry))
 
 #: WLTC class 3b phase boundaries [s] (UNECE GTR 15), from the manifest
 WLTC_3B_PHASES = {p: (float(a), float(b)) for p, (a, b) in _MANIFEST["cycles"]["wltc"]["phases"].items()}
@@ -546,6 +559,10 @@ def _constant(speed_kmh: int) -> Cycle:
                  source=_MANIFEST["constant"]["source"].format(speed=speed_kmh, duration=CONST_DURATION_S))
 
 
+def _constant_builder(speed_kmh: int) -> Callable[[], Cycle]:
+    return lambda: _constant(speed_kmh)
+
+
 for _v in _MANIFEST["constant"]["speeds_kmh"]:
-    register_cycle(f"const{_v}")(lambda v=_v: _constant(v))
+    register_cycle(f"const{_v}")(_constant_builder(_v))
 del _v, _name, _entry

@@ -8,6 +8,7 @@ uncertainty appears as a fuel range beside the mean figure.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TypedDict
 
 from benchkit.sim.cycles import get_cycle
 from benchkit.sim.loop import SimResult, simulate
@@ -54,6 +55,21 @@ class Forecast:
         return d
 
 
+class PaperTableRow(TypedDict):
+    """One condition of :func:`paper_table` [L/100 km, %]."""
+
+    condition: str
+    mode: str
+    drum_l_per_100km: float
+    paper_sim_l_per_100km: float
+    paper_error_pct: float
+    benchkit_l_per_100km: float
+    benchkit_range_l_per_100km: list[float]
+    benchkit_error_pct: float
+    calibrated_here: bool
+    trace_within_tolerance: float  # a bool, kept in SimResult.trace among its floats
+
+
 def with_fuel_scale(dl: Driveline, scale: float) -> Driveline:
     """The driveline with its fuel map multiplied by ``scale`` (the one calibration scalar)."""
     eng = replace(dl.engine, fuel_g_per_s=[[z * scale for z in row] for row in dl.engine.fuel_g_per_s])
@@ -89,7 +105,7 @@ def paper_table(dl: Driveline, lower_loss: CvtLoss, upper_loss: CvtLoss, *, cali
         scale = row[3] / base
         dl = with_fuel_scale(dl, scale)
     runs: dict[tuple[str, str], Forecast] = {}
-    rows = []
+    rows: list[PaperTableRow] = []
     for cond, mode, phase, drum, paper in PAPER_TABLE:
         key = (phase[0], mode) if phase else (cond, mode)
         if key not in runs:

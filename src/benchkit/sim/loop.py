@@ -66,6 +66,7 @@ def reference_arrays(cycle: Cycle, look_ahead_s: float, dt_s: float):
     t_axis = np.arange(n) * dt_s
     v_ref = np.interp(t_axis, cycle.time_s, cycle.speed_kmh) / 3.6
     v_ahead = np.interp(t_axis + look_ahead_s, cycle.time_s, cycle.speed_kmh) / 3.6
+    assert cycle.grade is not None, "Cycle.__post_init__ replaces a grade of None by zeros"
     return t_axis, v_ref, v_ahead, np.gradient(v_ref, dt_s), np.interp(t_axis, cycle.time_s, cycle.grade)
 
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 import pandas as pd
@@ -50,7 +51,53 @@ RATED_POWER_KW = 249.0
 SOURCE_POWER_KW = 95.0
 SOURCE_DISPLACEMENT_L = 1.9
 ACCESSORY = [(0.0, 4.0), (6000.0, 10.0)]
-PAPER_CAR = {
+
+
+class RoadLoadRecord(TypedDict):
+    """EPA-style road-load coefficients: F = f0 + f1 u + f2 u² [N], u in km/h."""
+
+    f0_n: float
+    f1_n_per_kmh: float
+    f2_n_per_kmh2: float
+
+
+class InertiaRecord(TypedDict):
+    """Rotating inertias [kg·m²]: engine + TC pump, CVT input, CVT output, one wheel."""
+
+    engine: float
+    cvt_input: float
+    cvt_output: float
+    wheel: float
+
+
+class PaperCarRecord(TypedDict):
+    """The paper car's attributes (:data:`PAPER_CAR`), as a vehicle file writes them."""
+
+    name: str
+    curb_mass_kg: float
+    payload_kg: float
+    wheel_radius_m: float
+    final_drive_ratio: float
+    ratio_min: float
+    ratio_max: float
+    road_load: RoadLoadRecord
+    inertia_kgm2: InertiaRecord
+    n_wheels: int
+    tcc_lock_kmh: float
+    tcc_unlock_kmh: float
+    idle_speed_rpm: float
+    fuel_density_kg_per_l: float
+
+
+class EngineModelRecord(TypedDict):
+    """The engine model's attributes of a car (:data:`PAPER_CAR_ENGINE_MODEL`)."""
+
+    displacement_l: float
+    cylinders: int
+    rated_speed_rpm: float
+
+
+PAPER_CAR: PaperCarRecord = {
     "name": "paper-car", "curb_mass_kg": 1581.0, "payload_kg": 100.0, "wheel_radius_m": 0.33,
     "final_drive_ratio": 5.6, "ratio_min": 0.378, "ratio_max": 2.631,
     "road_load": {"f0_n": 144.2, "f1_n_per_kmh": 0.0, "f2_n_per_kmh2": 0.0371},
@@ -117,7 +164,7 @@ def default_torque_converter(stall_k: float = STALL_K) -> TorqueConverter:
 #: the ``paper-car`` engine options (``paper_car(..., engine=...)``): name -> builder of the Engine
 PAPER_CAR_ENGINES = ("willans-epa", "willans", "scaled-advisor")
 #: the engine model's attributes for the paper car (not given by the paper; see the module docstring)
-PAPER_CAR_ENGINE_MODEL = {"displacement_l": 3.5, "cylinders": 6, "rated_speed_rpm": 7000.0}
+PAPER_CAR_ENGINE_MODEL: EngineModelRecord = {"displacement_l": 3.5, "cylinders": 6, "rated_speed_rpm": 7000.0}
 
 
 def _paper_engine(engine: str) -> Engine | None:
@@ -144,7 +191,7 @@ def paper_car_spec(engine: str = "willans-epa"):
     j = p["inertia_kgm2"]
     from benchkit.sim.engine_model import EPA_2022_COEFFICIENTS
 
-    notes = {"preset": "paper-car", "engine_option": engine}
+    notes: dict[str, str | float] = {"preset": "paper-car", "engine_option": engine}
     if engine == "scaled-advisor":
         notes["engine_scale"] = RATED_POWER_KW / SOURCE_POWER_KW
     return CarSpec(name=p["name"], mass_kg=p["curb_mass_kg"] + p["payload_kg"],

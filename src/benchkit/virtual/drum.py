@@ -165,7 +165,8 @@ def write_drum_folder(cfg: DrumConfig, folder: str | Path, *, overwrite: bool = 
         car = car_truth(cfg.effects, cfg)
         any_effect = any(getattr(cfg.effects, e) for e in EFFECTS)
         clean = car_truth(DrumEffects(), cfg) if any_effect else car
-        rows, truth = [], []
+        rows: list[dict[str, str | int]] = []
+        truth: list[dict[str, object]] = []
         for k, (cond, mode) in enumerate(cfg.conditions):
             start = float(rng.uniform(*cfg.oil_start_c))
             r = drive(car, cond, mode, start)

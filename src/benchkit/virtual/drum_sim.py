@@ -231,7 +231,8 @@ def simulate(car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str
         return (vs, a, dwe, drs, car.oil.rate(ths, heat, v_kmh), fuel), te, fuel
 
     rows = []
-    fuel_at0 = x_at0 = None
+    fuel_at0: float | None = None
+    x_at0: float | None = None
     for k in range(n_steps):
         t = t_grid[k]
         v_kmh = v * 3.6
@@ -278,6 +279,7 @@ def simulate(car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str
         if t >= -1e-9:
             if fuel_at0 is None:
                 fuel_at0, x_at0 = fuel_g, x
+            assert x_at0 is not None  # set with fuel_at0 at the first step at t >= 0
             if int(round(t / DT_S)) % LOG_EVERY == 0:
                 rows.append((round(t, 6), v_kmh, n_e, te, alpha, ratio, theta, fuel_rate * 3.6 / C.FUEL_DENSITY_KG_PER_L,
                              float(locked), (x - x_at0) / 1000.0))
@@ -286,7 +288,7 @@ def simulate(car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str
         y = (x, v, w_e, ratio, theta, fuel_g)
         y1 = [a + DT_S * b for a, b in zip(y, k1)]
         y1[1] = max(0.0, y1[1])
-        k2 = deriv(*y1[:5], ctl)[0]
+        k2 = deriv(y1[0], y1[1], y1[2], y1[3], y1[4], ctl)[0]
         x, v, w_e, ratio, theta, fuel_g = (a + 0.5 * DT_S * (b + c) for a, b, c in zip(y, k1, k2))
         v = max(0.0, v)
         if t < 0.0:  # pre-roll of a constant-speed test: the oil starts the test at its start temperature
@@ -297,4 +299,6 @@ def simulate(car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str
             w_e = v * ratio * i0 / r
         w_e = max(w_e, 0.0)
     log = {c: np.array([row[j] for row in rows]) for j, c in enumerate(LOG_COLUMNS)}
+    # every trace ends at t >= 0 (the pre-roll is before 0 s), so the loop has passed t = 0
+    assert fuel_at0 is not None and x_at0 is not None, "the trace ends before t = 0 s"
     return Run(log, (fuel_g - fuel_at0) / 1000.0 / C.FUEL_DENSITY_KG_PER_L, (x - x_at0) / 1000.0)
