@@ -65,14 +65,24 @@ def _main(version: bool = typer.Option(False, "--version", help="Print benchkit'
 def sample(
     out: Path = typer.Option(Path("raw"), "--out", help="Folder to write the campaign folder into."),
     name: Optional[str] = typer.Option(None, "--name", help="Campaign folder name (default: from the truth)."),
-    truth: Truth = typer.Option("paper", "--truth", help="Truth model: paper (physical, paper-like) or subaru (measured Subaru ECVT map)."),
+    truth: Truth = typer.Option(
+        "paper", "--truth", help="Truth model: paper (physical, paper-like) or subaru (measured Subaru ECVT map)."
+    ),
     seed: int = typer.Option(20190101, "--seed", help="Random seed; the same seed writes the same files."),
-    scale: int = typer.Option(1, "--scale", min=1, help="Repeat the test matrix this many times (campaign size x scale), for benchmarks."),
-    fmt: LogFormat = typer.Option("csv", "--format", help="Run-log format: csv or parquet (contract names), or as a rig "
-                                                          "writes it: mf4 (ASAM MDF4), tdms (NI TDMS), csv-eu (';' and "
-                                                          "decimal comma), with rig channel names and units."),
+    scale: int = typer.Option(
+        1, "--scale", min=1, help="Repeat the test matrix this many times (campaign size x scale), for benchmarks."
+    ),
+    fmt: LogFormat = typer.Option(
+        "csv",
+        "--format",
+        help="Run-log format: csv or parquet (contract names), or as a rig "
+        "writes it: mf4 (ASAM MDF4), tdms (NI TDMS), csv-eu (';' and "
+        "decimal comma), with rig channel names and units.",
+    ),
     force: bool = typer.Option(False, "--force", help="Replace an existing campaign folder of the same name."),
-    if_missing: bool = typer.Option(False, "--if-missing", help="Do nothing (exit 0) when the campaign folder already exists."),
+    if_missing: bool = typer.Option(
+        False, "--if-missing", help="Do nothing (exit 0) when the campaign folder already exists."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
 ) -> None:
     """Write a virtual-rig bench campaign in the data-contract format."""
@@ -100,11 +110,19 @@ def sample(
 @app.command("sample-drum")
 def sample_drum(
     out: Path = typer.Option(Path("drums/virtual-drum"), "--out", help="Drum folder to write."),
-    effect: list[str] = typer.Option([], "--effect", help="Hidden effect NAME=SIZE, repeatable: oil_temperature, "
-                                                          "ratio_tracking, speed_interpolation, engine_map, road_load."),
+    effect: list[str] = typer.Option(
+        [],
+        "--effect",
+        help="Hidden effect NAME=SIZE, repeatable: oil_temperature, "
+        "ratio_tracking, speed_interpolation, engine_map, road_load.",
+    ),
     seed: int = typer.Option(7, "--seed", help="Random seed."),
-    standstill: str = typer.Option("drive", "--standstill", help="Standing with the brake held: 'drive' (the "
-                                   "converter stalls) or 'neutral' (neutral-idle control, 5 N·m drag)."),
+    standstill: str = typer.Option(
+        "drive",
+        "--standstill",
+        help="Standing with the brake held: 'drive' (the "
+        "converter stalls) or 'neutral' (neutral-idle control, 5 N·m drag).",
+    ),
     force: bool = typer.Option(False, "--force", help="Replace an existing folder."),
     if_missing: bool = typer.Option(False, "--if-missing", help="Do nothing (exit 0) when the folder exists."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
@@ -135,13 +153,16 @@ def sample_drum(
             _emit_json({"path": str(out), "written": False})
         return
     try:
-        res = write_drum_folder(DrumConfig(effects=DrumEffects(**sizes), seed=seed, standstill=standstill), out,
-                                overwrite=force)
+        res = write_drum_folder(
+            DrumConfig(effects=DrumEffects(**sizes), seed=seed, standstill=standstill), out, overwrite=force
+        )
     except FileExistsError as exc:
         _fail(exc, 1)
     _err(f"wrote {res['tests']} drum tests to {out} (effects: {sizes or 'none'})")
     for t in res["truth"]:
-        _err(f"  {t['condition']} {t['mode']}: {t['l_per_100km']:.3f} L/100 km, hidden effects {t['effect_pct']:+.2f} %")
+        _err(
+            f"  {t['condition']} {t['mode']}: {t['l_per_100km']:.3f} L/100 km, hidden effects {t['effect_pct']:+.2f} %"
+        )
     if as_json:
         _emit_json(res)
 
@@ -151,13 +172,24 @@ def reduce(
     raw: Path = typer.Argument(..., help="A campaign folder, or a folder of campaign folders (e.g. raw/)."),
     out: Path = typer.Option(Path("processed"), "--out", help="Output root; results go to <out>/<campaign>/."),
     workers: int = typer.Option(0, "--workers", help="Parallel readers (0: one per core)."),
-    strict: bool = typer.Option(False, "--strict", help="Exit 1 when any run was excluded, not only when a campaign failed."),
-    max_excluded: float = typer.Option(5.0, "--max-excluded", min=0.0, max=100.0,
-                                       help="Exit 1 when a campaign loses more than this share of its runs [%]."),
+    strict: bool = typer.Option(
+        False, "--strict", help="Exit 1 when any run was excluded, not only when a campaign failed."
+    ),
+    max_excluded: float = typer.Option(
+        5.0,
+        "--max-excluded",
+        min=0.0,
+        max=100.0,
+        help="Exit 1 when a campaign loses more than this share of its runs [%].",
+    ),
     no_maps: bool = typer.Option(False, "--no-maps", help="Do not build the map artefacts (`benchkit maps build`)."),
-    max_excluded_share: float = typer.Option(0.5, "--max-excluded-share", min=0.0, max=1.0,
-                                             help="Refuse (keep the previous outputs, exit 1) a campaign with more "
-                                                  "than this share of its runs excluded."),
+    max_excluded_share: float = typer.Option(
+        0.5,
+        "--max-excluded-share",
+        min=0.0,
+        max=1.0,
+        help="Refuse (keep the previous outputs, exit 1) a campaign with more than this share of its runs excluded.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
 ) -> None:
     """Reduce bench logs to test points with bounds and uncertainty (Eq. 37-42), then build their maps."""
@@ -185,17 +217,24 @@ def reduce(
                 _err(f"error: campaign {m['campaign']}: map not built: {m['error']}")
             else:
                 b = m["build"]
-                _err(f"[{m['campaign']}] map {b['version']} " + ("written" if b["written"] else "unchanged")
-                     + f" ({b['content_sha256'][:12]}): `benchkit maps --speed 2000` shows it")
+                _err(
+                    f"[{m['campaign']}] map {b['version']} "
+                    + ("written" if b["written"] else "unchanged")
+                    + f" ({b['content_sha256'][:12]}): `benchkit maps --speed 2000` shows it"
+                )
     over = [v.campaign for v in verdicts if v.over_limit]
     if as_json:
-        _emit_json({"campaigns": [r.to_dict() for r in results],
-                    "failed_campaigns": [r.campaign for r in failed],
-                    "excluded_runs": sum(r.n_excluded for r in results),
-                    "excluded": [{"campaign": r.campaign, **e} for r in results for e in r.excluded],
-                    "exclusions": [v.to_dict() for v in verdicts],
-                    "over_limit_campaigns": over,
-                    "maps": maps})
+        _emit_json(
+            {
+                "campaigns": [r.to_dict() for r in results],
+                "failed_campaigns": [r.campaign for r in failed],
+                "excluded_runs": sum(r.n_excluded for r in results),
+                "excluded": [{"campaign": r.campaign, **e} for r in results for e in r.excluded],
+                "exclusions": [v.to_dict() for v in verdicts],
+                "over_limit_campaigns": over,
+                "maps": maps,
+            }
+        )
     if failed or over or any("error" in m for m in maps):
         raise typer.Exit(1)
 

@@ -10,5 +10,6 @@ import typer
 
 PROCESSED = typer.Option(Path("processed"), "--processed", help="Processed root holding <campaign>/maps/.")
 CAMPAIGN: Optional[str] = typer.Option(
-    None, "--campaign", help="Campaign whose CVT map to use (default: paper-sample, else the only one with a map).")
+    None, "--campaign", help="Campaign whose CVT map to use (default: paper-sample, else the only one with a map)."
+)
 MAP_VERSION = typer.Option("latest", "--map-version", help="Map artefact version: latest, v0002 or 2.")

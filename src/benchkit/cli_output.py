@@ -63,7 +63,14 @@ def progress_bar(description: str, show: bool):
         TimeRemainingColumn,
     )
 
-    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
+    with Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as bar:
         tid = bar.add_task(description, total=None)
         yield lambda done, total: bar.update(tid, completed=done, total=total)

@@ -28,8 +28,9 @@ from numba.extending import intrinsic
 KERNEL_MODULES = ("benchkit.maps.rules", "benchkit.sim.physics", "benchkit.sim.kernel")
 _HERE = Path(__file__).resolve().parent
 #: every source file whose code the compiled kernel contains
-KERNEL_FILES = tuple(str(_HERE / f) for f in ("maps/rules.py", "sim/physics.py", "sim/kernel.py",
-                                                "sim/kernel_inputs.py", "jit.py"))
+KERNEL_FILES = tuple(
+    str(_HERE / f) for f in ("maps/rules.py", "sim/physics.py", "sim/kernel.py", "sim/kernel_inputs.py", "jit.py")
+)
 
 
 def _sources_digest() -> str:

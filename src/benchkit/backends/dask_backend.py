@@ -21,8 +21,9 @@ def _import_distributed():
     try:
         import distributed
     except ImportError:
-        raise BackendError("the dask backend needs Dask: pip install 'benchkit[dask]' "
-                           "(or use --backend processes / inprocess)") from None
+        raise BackendError(
+            "the dask backend needs Dask: pip install 'benchkit[dask]' (or use --backend processes / inprocess)"
+        ) from None
     return distributed
 
 
@@ -38,16 +39,23 @@ class DaskBackend(Backend):
         self._cluster = self._client = None
         try:
             if scheduler == LOCAL_CLUSTER:
-                self._cluster = distributed.LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                                         dashboard_address=None, silence_logs=logging.CRITICAL)
+                self._cluster = distributed.LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.CRITICAL,
+                )
                 self._client = distributed.Client(self._cluster)
             else:
                 self._client = distributed.Client(scheduler, timeout="20s")
                 n = len(self._client.scheduler_info(n_workers=-1).get("workers", {}))
                 if n == 0:
                     self.close()
-                    raise BackendError(f"the Dask scheduler {scheduler} has no workers; start some with "
-                                       f"`dask worker {scheduler}` and run again")
+                    raise BackendError(
+                        f"the Dask scheduler {scheduler} has no workers; start some with "
+                        f"`dask worker {scheduler}` and run again"
+                    )
                 self.workers = n
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()

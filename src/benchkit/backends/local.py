@@ -52,8 +52,9 @@ class ProcessBackend(Backend):
             ctx = mp.get_context("fork" if fork else ("forkserver" if sys.platform != "win32" else "spawn"))
             from benchkit.io.lifeline import worker_init
 
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=worker_init,
-                                             initargs=(os.getpid(),))  # workers die with this process
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=ctx, initializer=worker_init, initargs=(os.getpid(),)
+            )  # workers die with this process
         return self._pool
 
     def imap_unordered(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[TaskOutcome]:

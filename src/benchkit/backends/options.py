@@ -16,10 +16,15 @@ class BackendName(StrEnum):
     DASK = "dask"
 
 
-BACKEND = typer.Option("processes", "--backend", help="Where simulations run: in this process, on local processes (all cores) or on Dask.")
+BACKEND = typer.Option(
+    "processes", "--backend", help="Where simulations run: in this process, on local processes (all cores) or on Dask."
+)
 WORKERS = typer.Option(0, "--workers", min=0, help="Processes, or LocalCluster workers (0: one per core).")
 SCHEDULER: Optional[str] = typer.Option(
-    None, "--scheduler", help="Dask scheduler address (tcp://host:8786), or local-cluster to start one here; implies --backend dask.")
+    None,
+    "--scheduler",
+    help="Dask scheduler address (tcp://host:8786), or local-cluster to start one here; implies --backend dask.",
+)
 
 
 def open_backend(backend: str, workers: int, scheduler: Optional[str]):  # backend: a BackendName or its value

@@ -66,7 +66,9 @@ class CauseTest:
     effect: dict
     share_abs_pct: float = 0.0  # each training test's part by its size [% of fuel]
     cv_skill: float | None = None  # torque causes: leave-one-test-out gain of adding it (1 - SSE ratio)
-    p_within: float | None = None  # torque causes: p of its covariates within the tests (means removed), beyond the other two
+    p_within: float | None = (
+        None  # torque causes: p of its covariates within the tests (means removed), beyond the other two
+    )
     selected: bool = True  # torque causes: in the selected subset; the others always True
     significant: bool = False
     material: bool = False
@@ -138,9 +140,11 @@ class _Fit:
 
 
 TORQUE_COLUMNS = {"road_load": [0, 1], "oil_temperature": [2], "speed_interpolation": [3]}
-TORQUE_STATISTICS = {"road_load": "Wald, torque residual on gear x (1, u^2)",
-                     "oil_temperature": "t, torque residual on map loss x (oil - 80 C)",
-                     "speed_interpolation": "t, torque residual on (interpolated - piecewise loss)"}
+TORQUE_STATISTICS = {
+    "road_load": "Wald, torque residual on gear x (1, u^2)",
+    "oil_temperature": "t, torque residual on map loss x (oil - 80 C)",
+    "speed_interpolation": "t, torque residual on (interpolated - piecewise loss)",
+}
 
 
 def _torque_effect(cause: str, b: np.ndarray) -> dict:
@@ -250,9 +254,20 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
         share, share_abs = _per_test_share(w * (x[:, mine] @ b[mine]), groups, fuel_total)
         without = cv([m for m in model if m != c])
         skill = 1.0 - cv(model) / without if without > 0.0 else 0.0
-        out.append(CauseTest(c, TORQUE_STATISTICS[c], fit.wald_p([cols.index(k) for k in mine]), 1.0, share,
-                             _torque_effect(c, b), share_abs_pct=share_abs, cv_skill=float(skill),
-                             p_within=float(p_within[c]), selected=c in selected))
+        out.append(
+            CauseTest(
+                c,
+                TORQUE_STATISTICS[c],
+                fit.wald_p([cols.index(k) for k in mine]),
+                1.0,
+                share,
+                _torque_effect(c, b),
+                share_abs_pct=share_abs,
+                cv_skill=float(skill),
+                p_within=float(p_within[c]),
+                selected=c in selected,
+            )
+        )
     return out
 
 
@@ -267,16 +282,33 @@ def test_causes(s: pd.DataFrame, torque_top_nm: float) -> list[CauseTest]:
     x_f = np.column_stack([np.ones_like(load), load])  # (add_constant skips a constant load)
     fit_f = _Fit(s["fuel_residual_rel"].to_numpy(), x_f, lags)
     share_f, share_f_abs = _per_test_share(s["fuel_model_lph"].to_numpy() * (x_f @ fit_f.params), groups, fuel_total)
-    out.append(CauseTest("engine_map", "Wald, relative fuel residual on (1, load)", fit_f.wald_p([0, 1]), 1.0,
-                         share_f, {"bias": fit_f.params[0], "bias_per_load": fit_f.params[1]},
-                         share_abs_pct=share_f_abs))
+    out.append(
+        CauseTest(
+            "engine_map",
+            "Wald, relative fuel residual on (1, load)",
+            fit_f.wald_p([0, 1]),
+            1.0,
+            share_f,
+            {"bias": fit_f.params[0], "bias_per_load": fit_f.params[1]},
+            share_abs_pct=share_f_abs,
+        )
+    )
     x_r = np.column_stack([np.ones_like(u), u])
     fit_r = _Fit(s["ratio_residual_log"].to_numpy(), x_r, lags)
-    share_r, share_r_abs = _per_test_share((s["fuel_model_lph"] - s["fuel_at_model_ratio_lph"]).to_numpy(), groups,
-                                           fuel_total)
-    out.append(CauseTest("ratio_tracking", "Wald, log ratio residual on (1, u)", fit_r.wald_p([0, 1]), 1.0,
-                         share_r, {"log_ratio_bias": fit_r.params[0], "log_ratio_per_kmh": fit_r.params[1]},
-                         share_abs_pct=share_r_abs))
+    share_r, share_r_abs = _per_test_share(
+        (s["fuel_model_lph"] - s["fuel_at_model_ratio_lph"]).to_numpy(), groups, fuel_total
+    )
+    out.append(
+        CauseTest(
+            "ratio_tracking",
+            "Wald, log ratio residual on (1, u)",
+            fit_r.wald_p([0, 1]),
+            1.0,
+            share_r,
+            {"log_ratio_bias": fit_r.params[0], "log_ratio_per_kmh": fit_r.params[1]},
+            share_abs_pct=share_r_abs,
+        )
+    )
     adj = multipletests([c.p for c in out], method="holm")[1]
     for c, a in zip(out, adj):
         c.p_holm = float(a)

@@ -32,8 +32,14 @@ def throttle_torque_check(log: DrumLog, engine: Engine) -> dict:
     ch = log.channels
     n, a, t = (np.asarray(ch[k], dtype=float) for k in ("engine_speed_rpm", "throttle_pct", "engine_torque_nm"))
     use = (a > 0.5) & (n >= engine.speeds_rpm[0]) & (n <= engine.max_speed_rpm) & np.isfinite(t)
-    out: dict = {"file": log.file, "samples": int(use.sum()), "median_abs_nm": float("nan"),
-                 "p90_abs_nm": float("nan"), "limit_nm": limit_nm(engine), "flagged": False}
+    out: dict = {
+        "file": log.file,
+        "samples": int(use.sum()),
+        "median_abs_nm": float("nan"),
+        "p90_abs_nm": float("nan"),
+        "limit_nm": limit_nm(engine),
+        "flagged": False,
+    }
     if use.sum() < 10:
         return out
     ns, al, z = engine.throttle_table()

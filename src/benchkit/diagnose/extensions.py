@@ -39,39 +39,60 @@ def register(name: str, describe: Callable[[dict], str]):
     return deco
 
 
-@register("road_load", lambda e: f"road load refitted: f0 {e['df0_n']:+.1f} N, f1 {e['df1_n_per_kmh']:+.3f} N/(km/h), "
-                                  f"f2 {e['df2_n_per_kmh2']:+.5f} N/(km/h)^2")
+@register(
+    "road_load",
+    lambda e: (
+        f"road load refitted: f0 {e['df0_n']:+.1f} N, f1 {e['df1_n_per_kmh']:+.3f} N/(km/h), "
+        f"f2 {e['df2_n_per_kmh2']:+.5f} N/(km/h)^2"
+    ),
+)
 def _road(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     r = dl.road
-    return replace(dl, road=RoadLoad(r.f0_n + e["df0_n"], r.f1_n_per_kmh + e["df1_n_per_kmh"],
-                                     r.f2_n_per_kmh2 + e["df2_n_per_kmh2"]))
+    return replace(
+        dl,
+        road=RoadLoad(r.f0_n + e["df0_n"], r.f1_n_per_kmh + e["df1_n_per_kmh"], r.f2_n_per_kmh2 + e["df2_n_per_kmh2"]),
+    )
 
 
 @register("engine_map", lambda e: f"fuel map x (1 {e['bias']:+.4f} {e['bias_per_load']:+.4f} T/T_top)")
 def _engine(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     eng = dl.engine
     t_top = max(eng.max_torque_nm)
-    z = [[f * (1.0 + e["bias"] + e["bias_per_load"] * t / t_top) for f, t in zip(row, eng.fuel_torques_nm)]
-         for row in eng.fuel_g_per_s]
+    z = [
+        [f * (1.0 + e["bias"] + e["bias_per_load"] * t / t_top) for f, t in zip(row, eng.fuel_torques_nm)]
+        for row in eng.fuel_g_per_s
+    ]
     return replace(dl, engine=replace(eng, fuel_g_per_s=z))
 
 
-@register("ratio_tracking", lambda e: f"ratio schedule learned from the measured ratios: target input speed x "
-                                       f"exp({e['log_ratio_bias']:+.4f} {e['log_ratio_per_kmh']:+.5f} u)")
+@register(
+    "ratio_tracking",
+    lambda e: (
+        f"ratio schedule learned from the measured ratios: target input speed x "
+        f"exp({e['log_ratio_bias']:+.4f} {e['log_ratio_per_kmh']:+.5f} u)"
+    ),
+)
 def _ratio(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     s = dl.schedule
-    z = [[n * float(np.exp(e["log_ratio_bias"] + e["log_ratio_per_kmh"] * v)) for n in row]
-         for v, row in zip(s.vehicle_speeds_kmh, s.input_speed_rpm)]
-    return replace(dl, schedule=SpeedSchedule(s.vehicle_speeds_kmh, s.throttles_pct, z, source="learned from drum",
-                                              axis=s.axis))
+    z = [
+        [n * float(np.exp(e["log_ratio_bias"] + e["log_ratio_per_kmh"] * v)) for n in row]
+        for v, row in zip(s.vehicle_speeds_kmh, s.input_speed_rpm)
+    ]
+    return replace(
+        dl, schedule=SpeedSchedule(s.vehicle_speeds_kmh, s.throttles_pct, z, source="learned from drum", axis=s.axis)
+    )
 
 
 def _oil_text(e: dict) -> str:
-    text = f"CVT loss + {e['no_load_change_per_k']:+.4f} (oil - 80 C) x the map's no-load loss, with benchkit's oil model"
+    text = (
+        f"CVT loss + {e['no_load_change_per_k']:+.4f} (oil - 80 C) x the map's no-load loss, with benchkit's oil model"
+    )
     if "oil_heat_capacity_j_per_k" in e:
-        text += (f" fitted to the training tests' oil temperatures (C {e['oil_heat_capacity_j_per_k']:.0f} J/K, "
-                 f"cooler {e['oil_cooler_w_per_k']:.0f} W/K + {e['oil_cooler_w_per_k_per_kmh']:.2f} W/K per km/h; "
-                 f"rms {e['oil_fit_rms_k']:.1f} K)")
+        text += (
+            f" fitted to the training tests' oil temperatures (C {e['oil_heat_capacity_j_per_k']:.0f} J/K, "
+            f"cooler {e['oil_cooler_w_per_k']:.0f} W/K + {e['oil_cooler_w_per_k_per_kmh']:.2f} W/K per km/h; "
+            f"rms {e['oil_fit_rms_k']:.1f} K)"
+        )
     return text + ", started at each test's measured oil temperature"
 
 
@@ -81,10 +102,14 @@ def oil_law(dl: Driveline, e: dict) -> Driveline:
     (fitted on the training tests, ``diagnose.oil_fit``; else benchkit's defaults)."""
     oil = ThermalOil()
     if "oil_heat_capacity_j_per_k" in e:
-        oil = ThermalOil(heat_capacity_j_per_k=e["oil_heat_capacity_j_per_k"], cooler_w_per_k=e["oil_cooler_w_per_k"],
-                         cooler_w_per_k_per_kmh=e["oil_cooler_w_per_k_per_kmh"])
-    return replace(dl, oil=oil, oil_loss_per_k=float(e["no_load_change_per_k"]),
-                   oil_loss_ref_c=80.0, oil_loss_law="no_load")
+        oil = ThermalOil(
+            heat_capacity_j_per_k=e["oil_heat_capacity_j_per_k"],
+            cooler_w_per_k=e["oil_cooler_w_per_k"],
+            cooler_w_per_k_per_kmh=e["oil_cooler_w_per_k_per_kmh"],
+        )
+    return replace(
+        dl, oil=oil, oil_loss_per_k=float(e["no_load_change_per_k"]), oil_loss_ref_c=80.0, oil_loss_law="no_load"
+    )
 
 
 @register("oil_temperature", _oil_text)
@@ -94,8 +119,10 @@ def _oil(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     return replace(out, oil=replace(out.oil, initial_c=float(log.channels["oil_temp_c"][0])))
 
 
-@register("speed_interpolation", lambda e: f"CVT loss varying across speed: piecewise map + {e['weight']:.3g} x "
-                                            "(interpolated - piecewise)")
+@register(
+    "speed_interpolation",
+    lambda e: f"CVT loss varying across speed: piecewise map + {e['weight']:.3g} x (interpolated - piecewise)",
+)
 def _interp(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     # the kernel's loss law: max(0, L_rule + w (L_interpolated - L_rule)) on the same map tables
     return replace(dl, loss_interp_weight=float(e["weight"]))

@@ -39,8 +39,9 @@ def oil_trace_error_k2(dl: Driveline, oil: ThermalOil, logs: list[DrumLog]) -> f
     for log in logs:
         ch = log.channels
         measured = ch["oil_temp_c"]
-        s = simulate(replace(dl, oil=replace(oil, initial_c=float(measured[0]))), get_cycle(log.condition),
-                     log.mode).series
+        s = simulate(
+            replace(dl, oil=replace(oil, initial_c=float(measured[0]))), get_cycle(log.condition), log.mode
+        ).series
         sim = np.interp(ch["time_s"], s["time_s"].to_numpy(), s["oil_temp_c"].to_numpy())
         ok = np.isfinite(measured) & np.isfinite(sim)
         sse += float(np.sum((sim[ok] - measured[ok]) ** 2))

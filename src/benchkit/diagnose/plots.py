@@ -13,8 +13,12 @@ from benchkit.io.atomic import atomic_write_png
 COVARIATE = {
     "oil_temperature": ("oil_temp_c", "torque_residual_nm", "oil temperature [°C]", "engine-torque residual [N·m]"),
     "road_load": ("speed_kmh", "torque_residual_nm", "vehicle speed [km/h]", "engine-torque residual [N·m]"),
-    "speed_interpolation": ("interp_minus_piecewise_nm", "torque_residual_nm",
-                            "interpolated - piecewise map loss [N·m]", "engine-torque residual [N·m]"),
+    "speed_interpolation": (
+        "interp_minus_piecewise_nm",
+        "torque_residual_nm",
+        "interpolated - piecewise map loss [N·m]",
+        "engine-torque residual [N·m]",
+    ),
     "engine_map": ("engine_torque_nm", "fuel_residual_rel", "engine torque [N·m]", "relative fuel residual [-]"),
     "ratio_tracking": ("speed_kmh", "ratio_residual_log", "vehicle speed [km/h]", "ln(measured / scheduled ratio) [-]"),
 }
@@ -41,8 +45,10 @@ def _oil_residual(e: dict, s: pd.DataFrame) -> np.ndarray:
 #: per cause, the residual its fitted effect ``e`` predicts on samples ``s`` (``top``: the engine's
 #: top torque [N·m]): the regressions of ``benchkit.diagnose.causes``
 FITTED_RESIDUAL = {
-    "road_load": lambda e, s, top: _col(s, "gear_m") * (e["df0_n"] + e["df1_n_per_kmh"] * _col(s, "speed_kmh")
-                                                        + e["df2_n_per_kmh2"] * _col(s, "speed_kmh") ** 2),
+    "road_load": lambda e, s, top: (
+        _col(s, "gear_m")
+        * (e["df0_n"] + e["df1_n_per_kmh"] * _col(s, "speed_kmh") + e["df2_n_per_kmh2"] * _col(s, "speed_kmh") ** 2)
+    ),
     "oil_temperature": lambda e, s, top: _oil_residual(e, s),
     "speed_interpolation": lambda e, s, top: e["weight"] * _col(s, "interp_minus_piecewise_nm"),
     "engine_map": lambda e, s, top: e["bias"] + e["bias_per_load"] * _load(s, top),
@@ -70,8 +76,14 @@ def _binned(x: np.ndarray, y: np.ndarray, n_bins: int = 25) -> tuple[np.ndarray,
     return np.array([x[p].mean() for p in parts]), np.array([y[p].mean() for p in parts])
 
 
-def plot_diagnosis(samples: pd.DataFrame, conditions: list[dict], cause: str, folder: str | Path,
-                   effect: dict | None = None, torque_top_nm: float | None = None) -> list[Path]:
+def plot_diagnosis(
+    samples: pd.DataFrame,
+    conditions: list[dict],
+    cause: str,
+    folder: str | Path,
+    effect: dict | None = None,
+    torque_top_nm: float | None = None,
+) -> list[Path]:
     """``residual_vs_covariate.png`` and ``error_before_after.png`` in ``folder``.
 
     ``effect``: the named cause's fitted effect (``CauseTest.effect``); with it the residual the
@@ -101,13 +113,19 @@ def plot_diagnosis(samples: pd.DataFrame, conditions: list[dict], cause: str, fo
         ax.legend(loc="best", fontsize=8)
     ax.set_xlabel(xl)
     ax.set_ylabel(yl)
-    ax.set_title(f"residual against the covariate of '{show}' (training tests)" + ("" if cause == show else ": no cause named"))
+    ax.set_title(
+        f"residual against the covariate of '{show}' (training tests)" + ("" if cause == show else ": no cause named")
+    )
     fig.tight_layout()
     out.append(atomic_write_png(folder / "residual_vs_covariate.png", fig))
     fig, ax = plt.subplots(figsize=(8, 4.5))
     labels = [f"{c['condition']} {c['mode']}" + (" *" if c["held_out"] else "") for c in conditions]
-    base = [100 * (c["forecast_l_per_100km"] - c["measured_l_per_100km"]) / c["measured_l_per_100km"] for c in conditions]
-    ext = [100 * (c["extended_l_per_100km"] - c["measured_l_per_100km"]) / c["measured_l_per_100km"] for c in conditions]
+    base = [
+        100 * (c["forecast_l_per_100km"] - c["measured_l_per_100km"]) / c["measured_l_per_100km"] for c in conditions
+    ]
+    ext = [
+        100 * (c["extended_l_per_100km"] - c["measured_l_per_100km"]) / c["measured_l_per_100km"] for c in conditions
+    ]
     k = np.arange(len(conditions))
     ax.bar(k - 0.2, base, 0.4, label="baseline")
     ax.bar(k + 0.2, ext, 0.4, label="extended")
@@ -119,4 +137,3 @@ def plot_diagnosis(samples: pd.DataFrame, conditions: list[dict], cause: str, fo
     fig.tight_layout()
     out.append(atomic_write_png(folder / "error_before_after.png", fig))
     return out
-

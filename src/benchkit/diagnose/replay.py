@@ -47,8 +47,9 @@ def _no_load_loss(dl: Driveline, ratio: np.ndarray, n_e: np.ndarray) -> np.ndarr
     kernel needs one too); any other loss is refused."""
     owner = getattr(dl.cvt_loss, "__self__", None)
     if owner is None or not hasattr(owner, "no_load_loss_nm"):
-        raise ValueError("the diagnosis needs the CVT loss as a map lookup (benchkit.maps.MapLookup), "
-                         f"got {dl.cvt_loss!r}")
+        raise ValueError(
+            f"the diagnosis needs the CVT loss as a map lookup (benchkit.maps.MapLookup), got {dl.cvt_loss!r}"
+        )
     return np.asarray(owner.no_load_loss_nm(ratio, n_e), dtype=float)
 
 
@@ -91,7 +92,7 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     t_model = t_shaft + loss_pw + acc
     zf = np.asarray(eng.fuel_g_per_s)
     fuel_model_gps = bilinear_array(eng.fuel_speeds_rpm, eng.fuel_torques_nm, zf, n_e, t_e)
-    dfdt = (bilinear_array(eng.fuel_speeds_rpm, eng.fuel_torques_nm, zf, n_e, t_e + 1.0) - fuel_model_gps)
+    dfdt = bilinear_array(eng.fuel_speeds_rpm, eng.fuel_torques_nm, zf, n_e, t_e + 1.0) - fuel_model_gps
     to_lph = 3.6 / dl.fuel_density_kg_per_l
     pedal = np.clip(100.0 * f_wheel / np.array([dl.force_available_n(x) for x in v]), 0.0, 100.0)
     s = dl.schedule
@@ -103,17 +104,39 @@ def replay(log: DrumLog, dl: Driveline, loss_interp) -> pd.DataFrame:
     t_at_model = (t_e - acc) * n_e / np.maximum(n_model, 1.0) + acc_model  # same power, the schedule's ratio
     fuel_at_model = bilinear_array(eng.fuel_speeds_rpm, eng.fuel_torques_nm, zf, n_model, t_at_model) * to_lph
     locked = ch["tcc_locked"] > 0.5 if "tcc_locked" in ch else v * 3.6 > dl.tcc_lock_kmh
-    use = locked & (v * 3.6 > MIN_SPEED_KMH) & (ch["throttle_pct"] > 0.5) & (np.abs(a) < MAX_ACCEL_MPS2) & \
-        (fuel_model_gps * to_lph > 0.3)
-    df = pd.DataFrame({
-        "time_s": t, "speed_kmh": v * 3.6, "ratio": ratio, "engine_speed_rpm": n_e, "engine_torque_nm": t_e,
-        "oil_temp_c": ch["oil_temp_c"], "fuel_rate_lph": ch["fuel_rate_lph"], "pedal_pct": pedal,
-        "cvt_input_torque_nm": t_in, "map_loss_nm": loss_pw, "map_no_load_loss_nm": loss_no_load,
-        "interp_minus_piecewise_nm": loss_int - loss_pw,
-        "torque_model_nm": t_model, "torque_residual_nm": t_e - t_model,
-        "gear_m": r / (ratio * i0),  # wheel force [N] -> torque at the engine [N·m]
-        "fuel_model_lph": fuel_model_gps * to_lph, "fuel_residual_rel": ch["fuel_rate_lph"] / (fuel_model_gps * to_lph) - 1.0,
-        "dfuel_dtorque_lph_per_nm": dfdt * to_lph, "ratio_model": ratio_model,
-        "ratio_residual_log": np.log(ch["cvt_ratio"] / ratio_model), "fuel_at_model_ratio_lph": fuel_at_model,
-        "test": log.file, "condition": log.condition, "mode": log.mode})
+    use = (
+        locked
+        & (v * 3.6 > MIN_SPEED_KMH)
+        & (ch["throttle_pct"] > 0.5)
+        & (np.abs(a) < MAX_ACCEL_MPS2)
+        & (fuel_model_gps * to_lph > 0.3)
+    )
+    df = pd.DataFrame(
+        {
+            "time_s": t,
+            "speed_kmh": v * 3.6,
+            "ratio": ratio,
+            "engine_speed_rpm": n_e,
+            "engine_torque_nm": t_e,
+            "oil_temp_c": ch["oil_temp_c"],
+            "fuel_rate_lph": ch["fuel_rate_lph"],
+            "pedal_pct": pedal,
+            "cvt_input_torque_nm": t_in,
+            "map_loss_nm": loss_pw,
+            "map_no_load_loss_nm": loss_no_load,
+            "interp_minus_piecewise_nm": loss_int - loss_pw,
+            "torque_model_nm": t_model,
+            "torque_residual_nm": t_e - t_model,
+            "gear_m": r / (ratio * i0),  # wheel force [N] -> torque at the engine [N·m]
+            "fuel_model_lph": fuel_model_gps * to_lph,
+            "fuel_residual_rel": ch["fuel_rate_lph"] / (fuel_model_gps * to_lph) - 1.0,
+            "dfuel_dtorque_lph_per_nm": dfdt * to_lph,
+            "ratio_model": ratio_model,
+            "ratio_residual_log": np.log(ch["cvt_ratio"] / ratio_model),
+            "fuel_at_model_ratio_lph": fuel_at_model,
+            "test": log.file,
+            "condition": log.condition,
+            "mode": log.mode,
+        }
+    )
     return df[use].reset_index(drop=True)

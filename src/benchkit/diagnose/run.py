@@ -55,12 +55,19 @@ class Diagnosis:
         return [c for c in self.throttle_checks if c["flagged"]]
 
     def to_json(self) -> dict:
-        return {"conditions": self.conditions, "baseline_max_abs_error_pct": self.baseline_max_abs_error_pct,
-                "cause": self.cause, "evidence": self.evidence, "extension": self.extension,
-                "extended_max_abs_error_pct": self.extended_max_abs_error_pct,
-                "causes_ranked": self.causes_ranked, "tests": [t.to_dict() for t in self.tests],
-                "fuel_error_attribution_pct": self.attribution_pct, "excluded": self.excluded,
-                "throttle_disagreements": self.throttle_disagreements}
+        return {
+            "conditions": self.conditions,
+            "baseline_max_abs_error_pct": self.baseline_max_abs_error_pct,
+            "cause": self.cause,
+            "evidence": self.evidence,
+            "extension": self.extension,
+            "extended_max_abs_error_pct": self.extended_max_abs_error_pct,
+            "causes_ranked": self.causes_ranked,
+            "tests": [t.to_dict() for t in self.tests],
+            "fuel_error_attribution_pct": self.attribution_pct,
+            "excluded": self.excluded,
+            "throttle_disagreements": self.throttle_disagreements,
+        }
 
 
 def split(tests: list[DrumLog]) -> tuple[list[DrumLog], list[DrumLog]]:
@@ -82,8 +89,9 @@ def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagn
     lookup_piecewise, lookup_interpolated : the CVT map's ``torque_loss_nm`` by the two speed rules
     """
     if len(d.tests) < 2:
-        raise ValueError(f"{d.folder}: {len(d.tests)} usable test(s); the diagnosis needs at least 2 "
-                         "(training and held out)")
+        raise ValueError(
+            f"{d.folder}: {len(d.tests)} usable test(s); the diagnosis needs at least 2 (training and held out)"
+        )
     dl = driveline_from_vehicle(d.vehicle, d.vehicle_dir, lookup_piecewise)
     train, held = split(d.tests)
     by_condition: dict[tuple[str, str], float] = {}  # repeats of a condition share one baseline forecast
@@ -99,15 +107,22 @@ def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagn
     ext_text, evidence = "", "no candidate is both significant and material"
     if named:
         top = named[0]
-        evidence = (f"{top.statistic}: Holm-adjusted p = {top.p_holm:.2g}, {top.share_abs_pct:.2f} % of fuel on the "
-                    f"training tests; effect {', '.join(f'{k} = {v:.4g}' for k, v in top.effect.items())}")
+        evidence = (
+            f"{top.statistic}: Holm-adjusted p = {top.p_holm:.2g}, {top.share_abs_pct:.2f} % of fuel on the "
+            f"training tests; effect {', '.join(f'{k} = {v:.4g}' for k, v in top.effect.items())}"
+        )
         for c in named:
             if c.cause == "oil_temperature":  # the no-load law's k; the oil's warming, from the training logs
                 c.effect["no_load_change_per_k"] = no_load_oil_coefficient(samples, [n.cause for n in named])
                 oil, rms_k = fit_thermal_oil(oil_law(dl, c.effect), train)
-                c.effect.update({"oil_heat_capacity_j_per_k": oil.heat_capacity_j_per_k,
-                                 "oil_cooler_w_per_k": oil.cooler_w_per_k,
-                                 "oil_cooler_w_per_k_per_kmh": oil.cooler_w_per_k_per_kmh, "oil_fit_rms_k": rms_k})
+                c.effect.update(
+                    {
+                        "oil_heat_capacity_j_per_k": oil.heat_capacity_j_per_k,
+                        "oil_cooler_w_per_k": oil.cooler_w_per_k,
+                        "oil_cooler_w_per_k_per_kmh": oil.cooler_w_per_k_per_kmh,
+                        "oil_fit_rms_k": rms_k,
+                    }
+                )
         ext_text = "; ".join(EXTENSIONS[c.cause].describe(c.effect) for c in named)
         ctx = {"loss_interpolated": lookup_interpolated}
         for t in d.tests:
@@ -115,24 +130,44 @@ def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagn
     held_files = {t.file for t in held}
     rows: list[dict[str, Any]] = []  # Diagnosis.conditions: the contract's JSON rows
     for t in sorted(d.tests, key=lambda t: (t.condition, t.mode, t.repeat)):
-        rows.append({"condition": t.condition, "mode": t.mode, "repeat": t.repeat, "file": t.file,
-                     "measured_l_per_100km": t.l_per_100km, "forecast_l_per_100km": baseline[t.file],
-                     "extended_l_per_100km": extended[t.file], "held_out": t.file in held_files})
+        rows.append(
+            {
+                "condition": t.condition,
+                "mode": t.mode,
+                "repeat": t.repeat,
+                "file": t.file,
+                "measured_l_per_100km": t.l_per_100km,
+                "forecast_l_per_100km": baseline[t.file],
+                "extended_l_per_100km": extended[t.file],
+                "held_out": t.file in held_files,
+            }
+        )
 
     def max_err(key: str) -> float:
-        return max(100.0 * abs(r[key] - r["measured_l_per_100km"]) / r["measured_l_per_100km"]
-                   for r in rows if r["held_out"])
+        return max(
+            100.0 * abs(r[key] - r["measured_l_per_100km"]) / r["measured_l_per_100km"] for r in rows if r["held_out"]
+        )
 
     err_train = sum(t.l_per_100km - baseline[t.file] for t in train) / sum(baseline[t.file] for t in train) * 100.0
     # one decomposition: the torque causes of the selected subset's joint fit (an unselected one
     # has no part in it), the engine map and the ratio schedule; the rest is the driver and noise
     attribution = {c.cause: c.share_pct if c.selected else 0.0 for c in tests}
     attribution["driver_and_rest"] = err_train - sum(attribution.values())
-    return Diagnosis(conditions=rows, baseline_max_abs_error_pct=max_err("forecast_l_per_100km"), cause=cause,
-                     evidence=evidence, extension=ext_text, extended_max_abs_error_pct=max_err("extended_l_per_100km"),
-                     tests=tests, causes_ranked=[c.cause for c in named], attribution_pct=attribution,
-                     excluded=d.excluded, throttle_checks=[throttle_torque_check(t, dl.engine) for t in d.tests],
-                     samples=samples, torque_top_nm=float(max(dl.engine.max_torque_nm)))
+    return Diagnosis(
+        conditions=rows,
+        baseline_max_abs_error_pct=max_err("forecast_l_per_100km"),
+        cause=cause,
+        evidence=evidence,
+        extension=ext_text,
+        extended_max_abs_error_pct=max_err("extended_l_per_100km"),
+        tests=tests,
+        causes_ranked=[c.cause for c in named],
+        attribution_pct=attribution,
+        excluded=d.excluded,
+        throttle_checks=[throttle_torque_check(t, dl.engine) for t in d.tests],
+        samples=samples,
+        torque_top_nm=float(max(dl.engine.max_torque_nm)),
+    )
 
 
 __all__ = ["CAUSES", "Diagnosis", "diagnose", "diagnose_drum", "split"]

@@ -74,18 +74,29 @@ MIN_VARYING_GROUPS = 3
 #: left out of fitting and scoring, with the reason.
 HYBRID_BAG2_OVER_BAG3 = 1.4
 HYBRID_HWFET_OVER_FTP = 1.1
-_MEASURED = (("bag1", "ftp_bag1_mpg"), ("bag2", "ftp_bag2_mpg"), ("bag3", "ftp_bag3_mpg"), ("ftp", "ftp_mpg"),
-             ("hwfet", "hwfet_mpg"))
+_MEASURED = (
+    ("bag1", "ftp_bag1_mpg"),
+    ("bag2", "ftp_bag2_mpg"),
+    ("bag3", "ftp_bag3_mpg"),
+    ("ftp", "ftp_mpg"),
+    ("hwfet", "hwfet_mpg"),
+)
 
 
 def implausible_for_a_conventional_car(t: pd.DataFrame) -> pd.Series:
     """Reason per car ('' when plausible) that its measurements look like a hybrid's."""
     b = t["ftp_bag2_mpg"] / t["ftp_bag3_mpg"]
     h = t["hwfet_mpg"] / t["ftp_mpg"]
-    reason = np.where(b > HYBRID_BAG2_OVER_BAG3,
-                      "bag 2 / bag 3 fuel economy " + b.round(2).astype(str) + f" > {HYBRID_BAG2_OVER_BAG3}: a hybrid?", "")
-    reason = np.where((reason == "") & (h < HYBRID_HWFET_OVER_FTP),
-                      "HWFET / FTP fuel economy " + h.round(2).astype(str) + f" < {HYBRID_HWFET_OVER_FTP}: a hybrid?", reason)
+    reason = np.where(
+        b > HYBRID_BAG2_OVER_BAG3,
+        "bag 2 / bag 3 fuel economy " + b.round(2).astype(str) + f" > {HYBRID_BAG2_OVER_BAG3}: a hybrid?",
+        "",
+    )
+    reason = np.where(
+        (reason == "") & (h < HYBRID_HWFET_OVER_FTP),
+        "HWFET / FTP fuel economy " + h.round(2).astype(str) + f" < {HYBRID_HWFET_OVER_FTP}: a hybrid?",
+        reason,
+    )
     return pd.Series(reason, index=t.index)
 
 
@@ -111,8 +122,14 @@ def _scorable(results: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
 BOOTSTRAP_DRAWS = 2000
 
 
-def vehicle_bootstrap_interval(abs_err: np.ndarray, vehicles: np.ndarray, q: tuple[float, ...] = (50.0, 90.0),
-                               level: float = 0.90, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> np.ndarray:
+def vehicle_bootstrap_interval(
+    abs_err: np.ndarray,
+    vehicles: np.ndarray,
+    q: tuple[float, ...] = (50.0, 90.0),
+    level: float = 0.90,
+    draws: int = BOOTSTRAP_DRAWS,
+    seed: int = 0,
+) -> np.ndarray:
     """Percentile intervals [len(q), 2] of the ``q``-th percentiles of ``abs_err`` [%] when the
     test vehicles (``vehicles``, one id per car) are drawn again with replacement, each with all
     its cars: the sampling spread of the median and 90th percentile of these held-out errors
@@ -212,17 +229,25 @@ def _rank_over_vehicles(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tup
     means per SD of the attribute [points of error]."""
     m, z = vehicle_means(x, y, groups)
     slope = float(np.polyfit(z, m["y"], 1)[0])
-    return slope, float(stats.spearmanr(m["x"], m["y"]).pvalue), ("Spearman rank test of the {target} error "
-                                                                    "on {col}, vehicle means (effect per SD)")
+    return (
+        slope,
+        float(stats.spearmanr(m["x"], m["y"]).pvalue),
+        ("Spearman rank test of the {target} error on {col}, vehicle means (effect per SD)"),
+    )
 
 
 def _ols_clustered(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[float, float, str]:
     """OLS of the error on the standardised attribute over cars, standard errors clustered by
     test vehicle, Student's t on (vehicles - 1) degrees of freedom [points of error per SD]."""
     z = (x - x.mean()) / x.std()
-    fit = sm.OLS(y, np.column_stack([np.ones(len(y)), z])).fit(cov_type="cluster", cov_kwds={"groups": groups},
-                                                               use_t=True)
-    return float(fit.params[1]), float(fit.pvalues[1]), "OLS of the {target} error on {col} (per SD), SE clustered by test vehicle"
+    fit = sm.OLS(y, np.column_stack([np.ones(len(y)), z])).fit(
+        cov_type="cluster", cov_kwds={"groups": groups}, use_t=True
+    )
+    return (
+        float(fit.params[1]),
+        float(fit.pvalues[1]),
+        "OLS of the {target} error on {col} (per SD), SE clustered by test vehicle",
+    )
 
 
 #: how an attribute is tested against the held-out errors (``analyse(attribute_test=...)``)
@@ -252,9 +277,17 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank", 
     d = pd.Series(errors["x_bag1_err_pct"] - errors["x_bag3_err_pct"])[both].groupby(groups[both]).mean()
     if len(d) >= 3:
         res = stats.ttest_1samp(d.to_numpy(), 0.0)
-        tests.append({"cause": "cold_start", "evidence": "bag 1 error minus bag 3 error (same trace, hot), "
-                      "mean per test vehicle, t-test over vehicles", "effect_pct": float(d.mean()),
-                      "p": float(res.pvalue), "n": int(both.sum()), "groups": len(d)})
+        tests.append(
+            {
+                "cause": "cold_start",
+                "evidence": "bag 1 error minus bag 3 error (same trace, hot), "
+                "mean per test vehicle, t-test over vehicles",
+                "effect_pct": float(d.mean()),
+                "p": float(res.pvalue),
+                "n": int(both.sum()),
+                "groups": len(d),
+            }
+        )
     for attr, (col, _what) in ATTRIBUTES.items():
         x = pd.to_numeric(t[col], errors="coerce").to_numpy(float) if col in t else np.full(len(t), np.nan)
         for target in ("ftp", "hwfet"):
@@ -263,14 +296,33 @@ def diagnose_fleet(t: pd.DataFrame, errors: dict, attribute_test: str = "rank", 
             n_groups = len(np.unique(groups[ok]))
             varying = _varying_groups(x[ok], groups[ok])
             if n_groups < MIN_GROUPS or varying < MIN_VARYING_GROUPS:
-                tests.append({"cause": attr, "target": target, "evidence": f"not testable: {col} differs from its "
-                              f"most common value in {varying} test vehicle(s) of {n_groups} (needs "
-                              f">= {MIN_VARYING_GROUPS} of >= {MIN_GROUPS})", "effect_pct": 0.0, "p": 1.0,
-                              "n": int(ok.sum()), "groups": n_groups, "testable": False})
+                tests.append(
+                    {
+                        "cause": attr,
+                        "target": target,
+                        "evidence": f"not testable: {col} differs from its "
+                        f"most common value in {varying} test vehicle(s) of {n_groups} (needs "
+                        f">= {MIN_VARYING_GROUPS} of >= {MIN_GROUPS})",
+                        "effect_pct": 0.0,
+                        "p": 1.0,
+                        "n": int(ok.sum()),
+                        "groups": n_groups,
+                        "testable": False,
+                    }
+                )
                 continue
             effect, p, how = ATTRIBUTE_TESTS[attribute_test](x[ok], y[ok], groups[ok])
-            tests.append({"cause": attr, "target": target, "evidence": how.format(target=target, col=col),
-                          "effect_pct": effect, "p": p, "n": int(ok.sum()), "groups": n_groups})
+            tests.append(
+                {
+                    "cause": attr,
+                    "target": target,
+                    "evidence": how.format(target=target, col=col),
+                    "effect_pct": effect,
+                    "p": p,
+                    "n": int(ok.sum()),
+                    "groups": n_groups,
+                }
+            )
     family = [x for x in tests if x.get("testable", True)]
     adj: np.ndarray | list[float] = holm([x["p"] for x in family]) if family else []
     for x, a in zip(family, adj):
@@ -335,8 +387,14 @@ def _chosen_on(tr: pd.DataFrame, spec: Specification = Specification()) -> tuple
     return choose_extensions(diagnose_fleet(tr, base, spec.attribute_test, spec.alpha), spec.cold_start)
 
 
-def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_test: str | None = None,
-            spec: Specification | None = None, intervals: bool = True) -> FleetAnalysis:
+def analyse(
+    results: pd.DataFrame,
+    k_folds: int = 0,
+    seed: int = 0,
+    attribute_test: str | None = None,
+    spec: Specification | None = None,
+    intervals: bool = True,
+) -> FleetAnalysis:
     """Cross-validated baseline, diagnosis, and the extended model (module docstring).
 
     ``spec`` (default: benchkit's :class:`Specification`) says how; ``attribute_test`` is the
@@ -377,20 +435,34 @@ def analyse(results: pd.DataFrame, k_folds: int = 0, seed: int = 0, attribute_te
         for name, v in ext_cols.items():
             out[name.replace("x_", "extended_", 1)] = v
     chosen = [tuple(p["extensions"]) for p in ext_params]
-    final = fit_model(t, exts, spec.fuel_estimator)  # on every scored car: the model to use on other cars (score_frozen)
-    summary = {"cars": len(t), "test_vehicles": n_groups, "folds": int(len(np.unique(folds))),
-               "cv": ("leave one test vehicle out" if len(np.unique(folds)) == n_groups
-                      else f"{k_folds} folds grouped by test vehicle"),
-               "attribute_test": spec.attribute_test, "specification": dataclasses.asdict(spec),
-               "baseline_params": base_params, "extension_params": ext_params,
-               "extensions": list(exts), "extensions_chosen_on_all_cars": list(on_all),
-               **({"confirmation": confirmed} if confirmed is not None else {}),
-               "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
-               "final_model": final.params, "model": final.to_dict(),
-               "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records")}
+    final = fit_model(
+        t, exts, spec.fuel_estimator
+    )  # on every scored car: the model to use on other cars (score_frozen)
+    summary = {
+        "cars": len(t),
+        "test_vehicles": n_groups,
+        "folds": int(len(np.unique(folds))),
+        "cv": (
+            "leave one test vehicle out"
+            if len(np.unique(folds)) == n_groups
+            else f"{k_folds} folds grouped by test vehicle"
+        ),
+        "attribute_test": spec.attribute_test,
+        "specification": dataclasses.asdict(spec),
+        "baseline_params": base_params,
+        "extension_params": ext_params,
+        "extensions": list(exts),
+        "extensions_chosen_on_all_cars": list(on_all),
+        **({"confirmation": confirmed} if confirmed is not None else {}),
+        "extensions_chosen_in_folds": {"+".join(c) or "none": chosen.count(c) for c in dict.fromkeys(chosen)},
+        "final_model": final.params,
+        "model": final.to_dict(),
+        "left_out": left_out[["row", "make", "model", "test_vehicle_id", "excluded_reason"]].to_dict("records"),
+    }
     summary |= _abs_error_summary(out, "baseline", intervals) | _abs_error_summary(out, "extended", intervals)
-    return FleetAnalysis(table=out, tests=tests, cause=cause, extension=final.describe(), extensions=exts,
-                         summary=summary)
+    return FleetAnalysis(
+        table=out, tests=tests, cause=cause, extension=final.describe(), extensions=exts, summary=summary
+    )
 
 
 def score_frozen(results: pd.DataFrame, model: FleetModel) -> tuple[pd.DataFrame, dict]:
@@ -408,6 +480,20 @@ def score_frozen(results: pd.DataFrame, model: FleetModel) -> tuple[pd.DataFrame
     return out, summary | _abs_error_summary(out, "frozen")
 
 
-__all__ = ["ALPHA", "ATTRIBUTE_TESTS", "EXTENSIONS", "FleetAnalysis", "Specification", "analyse", "choose_extensions",
-           "cross_validate", "diagnose_fleet", "grouped_folds", "holm", "implausible_for_a_conventional_car",
-           "score_frozen", "vehicle_bootstrap_interval", "vehicle_means"]
+__all__ = [
+    "ALPHA",
+    "ATTRIBUTE_TESTS",
+    "EXTENSIONS",
+    "FleetAnalysis",
+    "Specification",
+    "analyse",
+    "choose_extensions",
+    "cross_validate",
+    "diagnose_fleet",
+    "grouped_folds",
+    "holm",
+    "implausible_for_a_conventional_car",
+    "score_frozen",
+    "vehicle_bootstrap_interval",
+    "vehicle_means",
+]

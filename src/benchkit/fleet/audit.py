@@ -33,7 +33,9 @@ def figures(summary: dict, prefix: str | None = None, suffix: str = "") -> dict:
     (default: its extended model's, or its baseline's where the analysis named no extension);
     ``suffix`` "_ci90" gives their intervals instead."""
     pre = prefix or ("extended" if "extended_ftp_median_abs_err_pct" in summary else "baseline")
-    return {f"{c}_{q}": summary[f"{pre}_{c}_{q}_abs_err_pct{suffix}"] for c in ("ftp", "hwfet") for q in ("median", "p90")}
+    return {
+        f"{c}_{q}": summary[f"{pre}_{c}_{q}_abs_err_pct{suffix}"] for c in ("ftp", "hwfet") for q in ("median", "p90")
+    }
 
 
 def worst_against_targets(fig: dict) -> tuple[float, float]:
@@ -64,12 +66,19 @@ def _outer_fold(args) -> pd.DataFrame:
     best = min(range(len(scores)), key=scores.__getitem__)  # full ties: the earlier candidate
     pred = FleetModel.from_dict(runs[best].summary["model"]).predict(te)  # that analysis' final model
     errors = fa._errors(pred, te, "audited")
-    return pd.DataFrame({"row": te["row"].to_numpy(), "test_vehicle_id": te["test_vehicle_id"].to_numpy(),
-                         "chosen": best, **{f"audited_{c}_err_pct": errors[f"audited_{c}_err_pct"] for c in ("ftp", "hwfet")}})
+    return pd.DataFrame(
+        {
+            "row": te["row"].to_numpy(),
+            "test_vehicle_id": te["test_vehicle_id"].to_numpy(),
+            "chosen": best,
+            **{f"audited_{c}_err_pct": errors[f"audited_{c}_err_pct"] for c in ("ftp", "hwfet")},
+        }
+    )
 
 
-def audit_choice(results: pd.DataFrame, candidates: tuple[fa.Specification, ...],
-                 criterion=worst_against_targets, workers: int = 1) -> ChoiceAudit:
+def audit_choice(
+    results: pd.DataFrame, candidates: tuple[fa.Specification, ...], criterion=worst_against_targets, workers: int = 1
+) -> ChoiceAudit:
     """Leave one test vehicle out; choose the specification on the rest (module docstring).
 
     ``results`` are per-car forecasts as :func:`~benchkit.fleet.analysis.analyse` takes them.
@@ -92,5 +101,9 @@ def audit_choice(results: pd.DataFrame, candidates: tuple[fa.Specification, ...]
     per_car = pd.concat(parts, ignore_index=True)
     summary = fa._abs_error_summary(per_car, "audited")
     chosen = per_car.groupby("test_vehicle_id")["chosen"].first().value_counts().sort_index()
-    return ChoiceAudit(per_car, figures(summary, "audited"), figures(summary, "audited", "_ci90"),
-                       {int(i): int(n) for i, n in chosen.items()})
+    return ChoiceAudit(
+        per_car,
+        figures(summary, "audited"),
+        figures(summary, "audited", "_ci90"),
+        {int(i): int(n) for i, n in chosen.items()},
+    )

@@ -40,18 +40,28 @@ def fleet_cmd(
     backend: BackendName = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,
-    folds: int = typer.Option(0, "--folds", min=0, help="Cross-validation folds grouped by test vehicle; 0: leave one test vehicle out."),
+    folds: int = typer.Option(
+        0, "--folds", min=0, help="Cross-validation folds grouped by test vehicle; 0: leave one test vehicle out."
+    ),
     out: Path = typer.Option(Path("processed/fleet"), "--out", help="Where results, the analysis and plots go."),
     attribute_test: AttributeTest = typer.Option(
-        "rank", "--attribute-test",
-        help="How attributes are tested: rank (Spearman over test-vehicle means) or ols_clustered (OLS over cars)."),
+        "rank",
+        "--attribute-test",
+        help="How attributes are tested: rank (Spearman over test-vehicle means) or ols_clustered (OLS over cars).",
+    ),
     engine: FleetEngine = typer.Option(
-        "scaled-advisor", "--engine", help="Engine of every generic car: scaled-advisor (the 1991 Saturn map scaled "
-                                           "to the power) or willans (benchkit's engine model from displacement, "
-                                           "cylinders and power)."),
+        "scaled-advisor",
+        "--engine",
+        help="Engine of every generic car: scaled-advisor (the 1991 Saturn map scaled "
+        "to the power) or willans (benchkit's engine model from displacement, "
+        "cylinders and power).",
+    ),
     model_from: Optional[Path] = typer.Option(
-        None, "--model-from", help="analysis.json of an earlier run on another table: also forecast these cars "
-                                   "with that fitted model, fitting nothing here."),
+        None,
+        "--model-from",
+        help="analysis.json of an earlier run on another table: also forecast these cars "
+        "with that fitted model, fitting nothing here.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="One JSON object: a record per car and the summary."),
 ) -> None:
     """Forecast FTP-75 (per bag, EPA-weighted) and HWFET for every car; name what explains the errors."""
@@ -86,9 +96,19 @@ def fleet_cmd(
         err(f"left out: {r['reason']}")
     if ft.rows.empty:
         fail(InputError(table, "no usable rows"))
-    with open_backend(backend, workers, scheduler) as be, progress_bar("forecasting cars", sys.stderr.isatty()) as on_progress:
-        res = pd.DataFrame(run_fleet(ft.rows.to_dict("records"), MapLookup(art.maps, "piecewise"), be,
-                                     defaults=GenericDefaults(engine=engine), on_progress=on_progress))
+    with (
+        open_backend(backend, workers, scheduler) as be,
+        progress_bar("forecasting cars", sys.stderr.isatty()) as on_progress,
+    ):
+        res = pd.DataFrame(
+            run_fleet(
+                ft.rows.to_dict("records"),
+                MapLookup(art.maps, "piecewise"),
+                be,
+                defaults=GenericDefaults(engine=engine),
+                on_progress=on_progress,
+            )
+        )
     failed = res[res["error"] != ""]
     for _, r in failed.iterrows():
         err(f"car {r['test_vehicle_id']} ({r['make']} {r['model']}) failed: {r['error']}")
@@ -112,24 +132,43 @@ def fleet_cmd(
     attr_col = ATTRIBUTES[a.cause][0] if a.cause in ATTRIBUTES else None
     extra = {ATTRIBUTES[e][0]: cars[ATTRIBUTES[e][0]] for e in a.extensions if e in ATTRIBUTES and e != a.cause}
     plots = plot_fleet(a.table, cars[attr_col] if attr_col else None, attr_col or a.cause, folder, extra)
-    summary = {"table": str(table), "map": {"campaign": art.maps.campaign, "version": art.version}, "engine": engine,
-               "cause": a.cause, "extension": a.extension, "tests": a.tests, **a.summary,
-               "refused_rows": ft.refused, "failed_cars": failed[["row", "test_vehicle_id", "error"]].to_dict("records"),
-               "plots": [str(p) for p in plots], **({"frozen": frozen} if frozen else {})}
+    summary = {
+        "table": str(table),
+        "map": {"campaign": art.maps.campaign, "version": art.version},
+        "engine": engine,
+        "cause": a.cause,
+        "extension": a.extension,
+        "tests": a.tests,
+        **a.summary,
+        "refused_rows": ft.refused,
+        "failed_cars": failed[["row", "test_vehicle_id", "error"]].to_dict("records"),
+        "plots": [str(p) for p in plots],
+        **({"frozen": frozen} if frozen else {}),
+    }
     atomic_write_json(folder / "analysis.json", summary)
     s = a.summary
-    result(f"{s['cars']} cars scored ({len(s['left_out'])} left out as implausible for a conventional car, "
+    result(
+        f"{s['cars']} cars scored ({len(s['left_out'])} left out as implausible for a conventional car, "
         f"{len(ft.refused)} rows refused, {len(failed)} failed); {s['test_vehicles']} test vehicles, cross-validated: "
-        f"{s['cv']}; in brackets: 90 % intervals over test vehicles (bootstrap)", as_json)
+        f"{s['cv']}; in brackets: 90 % intervals over test vehicles (bootstrap)",
+        as_json,
+    )
     for model in ("baseline", "extended"):
         if f"{model}_ftp_median_abs_err_pct" in s:
             result(f"  {model:8s}: {_errors_line(s, model)}", as_json)
-    result(f"  cause: {a.cause}" + (f" ({top['evidence']}: {top['effect_pct']:+.1f} %, Holm p = {top['p_holm']:.2g})"
-                                    if top else ""), as_json)
+    result(
+        f"  cause: {a.cause}"
+        + (f" ({top['evidence']}: {top['effect_pct']:+.1f} %, Holm p = {top['p_holm']:.2g})" if top else ""),
+        as_json,
+    )
     for x in a.tests:
         if x["significant"] and x["cause"] != a.cause:
-            result(f"  also significant: {x['cause']}" + (f" ({x['target']})" if "target" in x else "")
-                   + f": {x['effect_pct']:+.1f} % per SD, Holm p = {x['p_holm']:.2g}", as_json)
+            result(
+                f"  also significant: {x['cause']}"
+                + (f" ({x['target']})" if "target" in x else "")
+                + f": {x['effect_pct']:+.1f} % per SD, Holm p = {x['p_holm']:.2g}",
+                as_json,
+            )
     if "confirmation" in s:
         for line in _confirmation_lines(s["confirmation"]):
             result(line, as_json)
@@ -138,8 +177,11 @@ def fleet_cmd(
         chosen = ", ".join(f"{k} in {v}" for k, v in s["extensions_chosen_in_folds"].items())
         result(f"  chosen again on the training cars of each fold (nested): {chosen} of {s['folds']} folds", as_json)
     if frozen and "frozen_ftp_median_abs_err_pct" in frozen:
-        result(f"  frozen model from {model_from} (fitted there, nothing fitted here; {frozen['description']}): "
-               f"{_errors_line(frozen, 'frozen')}", as_json)
+        result(
+            f"  frozen model from {model_from} (fitted there, nothing fitted here; {frozen['description']}): "
+            f"{_errors_line(frozen, 'frozen')}",
+            as_json,
+        )
     for x in s["left_out"]:
         err(f"  left out {x['test_vehicle_id']} ({x['make']} {x['model']}): {x['excluded_reason']}")
     err(f"  wrote {folder}/results.parquet, analysis.json, plots")
@@ -150,20 +192,29 @@ def fleet_cmd(
 def _confirmation_lines(c: dict) -> list[str]:
     """The confirmation block (``benchkit.fleet.confirmation``) in a few lines."""
     h = c["halves"]
-    lines = [f"  confirmation split ({c['rule']}): A {h['A']['test_vehicles']} test vehicles, "
-             f"B {h['B']['test_vehicles']}"]
-    for key, (one, other), note in (("a_to_b", ("A", "B"), "decides the default model"),
-                                     ("b_to_a", ("B", "A"), "for information")):
+    lines = [
+        f"  confirmation split ({c['rule']}): A {h['A']['test_vehicles']} test vehicles, B {h['B']['test_vehicles']}"
+    ]
+    for key, (one, other), note in (
+        ("a_to_b", ("A", "B"), "decides the default model"),
+        ("b_to_a", ("B", "A"), "for information"),
+    ):
         if key not in c:
             continue
         r = c[key]
         refused = "; ".join(f"{e} refused ({why})" for e, why in r["refused"].items())
-        lines.append(f"    chosen on {one}: {', '.join(r['chosen']) or 'none'}; confirmed on {other}: "
-                     f"{', '.join(r['confirmed']) or 'none'}" + (f"; {refused}" if refused else "")
-                     + (f" ({r['note']})" if "note" in r else "") + f" [{note}]")
+        lines.append(
+            f"    chosen on {one}: {', '.join(r['chosen']) or 'none'}; confirmed on {other}: "
+            f"{', '.join(r['confirmed']) or 'none'}"
+            + (f"; {refused}" if refused else "")
+            + (f" ({r['note']})" if "note" in r else "")
+            + f" [{note}]"
+        )
     if c.get("chosen_on_all_cars_not_on_a"):
-        lines.append(f"    chosen on all cars but not on half A, so not in the default model: "
-                     f"{', '.join(c['chosen_on_all_cars_not_on_a'])}")
+        lines.append(
+            f"    chosen on all cars but not on half A, so not in the default model: "
+            f"{', '.join(c['chosen_on_all_cars_not_on_a'])}"
+        )
     return lines
 
 
@@ -173,8 +224,10 @@ def _errors_line(summary: dict, prefix: str) -> str:
         ci = summary.get(f"{key}_ci90")
         return f"{summary[key]:.1f} %" + (f" ({ci[0]:.1f}..{ci[1]:.1f})" if ci else "")
 
-    return (f"FTP |error| median {fig('ftp', 'median')}, 90th pct {fig('ftp', 'p90')}; "
-            f"HWFET median {fig('hwfet', 'median')}, 90th pct {fig('hwfet', 'p90')}")
+    return (
+        f"FTP |error| median {fig('ftp', 'median')}, 90th pct {fig('ftp', 'p90')}; "
+        f"HWFET median {fig('hwfet', 'median')}, 90th pct {fig('hwfet', 'p90')}"
+    )
 
 
 def _read_model(path: Path):

@@ -45,8 +45,9 @@ import pandas as pd
 
 MIN_HALF_VEHICLES = 3  # the cold-start t-test over vehicles needs 3; attributes need MIN_GROUPS
 SALT = "benchkit-confirmation:"
-SPLIT_RULE = (f"half A: the first byte of sha256({SALT!r} + test_vehicle_id, UTF-8, id stripped) is even; "
-              "half B: it is odd")
+SPLIT_RULE = (
+    f"half A: the first byte of sha256({SALT!r} + test_vehicle_id, UTF-8, id stripped) is even; half B: it is odd"
+)
 
 
 def half_of(vehicle_id) -> str:
@@ -96,18 +97,32 @@ def choose_and_confirm(choose: pd.DataFrame, confirm: pd.DataFrame, spec, k_fold
     from benchkit.fleet.models import COLD_START_MODELS
 
     n_choose, n_confirm = choose["test_vehicle_id"].nunique(), confirm["test_vehicle_id"].nunique()
-    out: dict = {"vehicles": {"choose": int(n_choose), "confirm": int(n_confirm)},
-                 "cars": {"choose": len(choose), "confirm": len(confirm)},
-                 "chosen": [], "confirmed": [], "refused": {}, "tests": [], "figures": {}}
+    out: dict = {
+        "vehicles": {"choose": int(n_choose), "confirm": int(n_confirm)},
+        "cars": {"choose": len(choose), "confirm": len(confirm)},
+        "chosen": [],
+        "confirmed": [],
+        "refused": {},
+        "tests": [],
+        "figures": {},
+    }
     if min(n_choose, n_confirm) < MIN_HALF_VEHICLES:
         out["note"] = f"a half has fewer than {MIN_HALF_VEHICLES} test vehicles: nothing chosen or confirmed"
         return out
     tests_a = _diagnosis(choose, spec, k_folds, seed)
     chosen = fa.choose_extensions(tests_a, spec.cold_start)
     out["chosen"] = list(chosen)
-    out["tests_choose"] = [{"cause": x["cause"], "target": _key(x)[1], "effect_pct": float(x["effect_pct"]),
-                            "p_holm": float(x["p_holm"]), "significant": bool(x["significant"])}
-                           for x in tests_a if x.get("testable", True)]
+    out["tests_choose"] = [
+        {
+            "cause": x["cause"],
+            "target": _key(x)[1],
+            "effect_pct": float(x["effect_pct"]),
+            "p_holm": float(x["p_holm"]),
+            "significant": bool(x["significant"]),
+        }
+        for x in tests_a
+        if x.get("testable", True)
+    ]
     if not chosen:
         return out
     tests_b = {_key(x): x for x in _diagnosis(confirm, spec, k_folds, seed)}
@@ -124,11 +139,20 @@ def choose_and_confirm(choose: pd.DataFrame, confirm: pd.DataFrame, spec, k_fold
         same_sign = y is not None and np.sign(y["effect_pct"]) == np.sign(x["effect_pct"])
         ok = bool(padj < spec.alpha and same_sign)
         significant[e] |= ok
-        out["tests"].append({"extension": e, "cause": x["cause"], "target": _key(x)[1],
-                             "effect_choose_pct": float(x["effect_pct"]), "p_holm_choose": float(x["p_holm"]),
-                             "effect_confirm_pct": float(y["effect_pct"]) if y is not None else None,
-                             "p_confirm": float(praw), "p_holm_confirm": float(padj), "same_sign": bool(same_sign),
-                             "significant": ok})
+        out["tests"].append(
+            {
+                "extension": e,
+                "cause": x["cause"],
+                "target": _key(x)[1],
+                "effect_choose_pct": float(x["effect_pct"]),
+                "p_holm_choose": float(x["p_holm"]),
+                "effect_confirm_pct": float(y["effect_pct"]) if y is not None else None,
+                "p_confirm": float(praw),
+                "p_holm_confirm": float(padj),
+                "same_sign": bool(same_sign),
+                "significant": ok,
+            }
+        )
     full = fa.fit_model(choose, chosen, spec.fuel_estimator)
     full_err = fa._errors(full.predict(confirm), confirm, "x")
     for e in chosen:
@@ -140,8 +164,9 @@ def choose_and_confirm(choose: pd.DataFrame, confirm: pd.DataFrame, spec, k_fold
         if significant[e] and improves:
             out["confirmed"].append(e)
         else:
-            why = ([] if significant[e] else ["not significant again (Holm over the carried-over tests, same sign)"]) + \
-                  ([] if improves else ["does not improve the held-out median / 90th percentile it is meant to"])
+            why = (
+                [] if significant[e] else ["not significant again (Holm over the carried-over tests, same sign)"]
+            ) + ([] if improves else ["does not improve the held-out median / 90th percentile it is meant to"])
             out["refused"][e] = "; ".join(why)
     return out
 
@@ -151,10 +176,14 @@ def confirmation(t: pd.DataFrame, spec, k_folds: int = 0, seed: int = 0, reverse
     if ``reverse``, B -> A (for information)."""
     h = halves(t)
     a, b = t[h == "A"].reset_index(drop=True), t[h == "B"].reset_index(drop=True)
-    out: dict = {"rule": SPLIT_RULE, "halves": {x: {"cars": int((h == x).sum()),
-                                                 "test_vehicles": int(t.loc[h == x, "test_vehicle_id"].nunique())}
-                                             for x in ("A", "B")},
-           "a_to_b": choose_and_confirm(a, b, spec, k_folds, seed)}
+    out: dict = {
+        "rule": SPLIT_RULE,
+        "halves": {
+            x: {"cars": int((h == x).sum()), "test_vehicles": int(t.loc[h == x, "test_vehicle_id"].nunique())}
+            for x in ("A", "B")
+        },
+        "a_to_b": choose_and_confirm(a, b, spec, k_folds, seed),
+    }
     if reverse:
         out["b_to_a"] = choose_and_confirm(b, a, spec, k_folds, seed)
     out["extensions"] = list(out["a_to_b"]["confirmed"])

@@ -43,8 +43,11 @@ from benchkit.fleet.warmup import HEAT_CAPACITIES_KJ_PER_K_L, SHAPES, warmup_col
 
 COLD_W, HOT_W = 0.43, 0.57  # EPA's FTP composite weights of the cold- and hot-start UDDS
 #: the hot measurements the fuel factor is fitted on: (forecast fuel, distance, measured mpg)
-HOT = (("hwfet_fuel_l", "hwfet_km", "hwfet_mpg"), ("bag2_fuel_l", "bag2_km", "ftp_bag2_mpg"),
-       ("bag3_fuel_l", "bag3_km", "ftp_bag3_mpg"))
+HOT = (
+    ("hwfet_fuel_l", "hwfet_km", "hwfet_mpg"),
+    ("bag2_fuel_l", "bag2_km", "ftp_bag2_mpg"),
+    ("bag3_fuel_l", "bag3_km", "ftp_bag3_mpg"),
+)
 HUBER_T = 1.345  # statsmodels' default: 95 % efficiency at normal errors
 #: how the hot fuel factor is fitted (``fit_model(..., estimator=...)``): name -> statsmodels norm.
 #: ``huber`` is benchkit's; ``least_squares`` is kept to show what the outliers do to a mean fit.
@@ -111,8 +114,13 @@ def predict(t: pd.DataFrame, factor, bag1_extra_l=0.0) -> Prediction:
     b3 = f * t["bag3_fuel_l"].to_numpy()
     d1, d2, d3 = (t[f"bag{k}_km"].to_numpy() for k in (1, 2, 3))
     fc = COLD_W * (b1 + b2) / (d1 + d2) + HOT_W * (b3 + b2) / (d3 + d2)  # L/km, EPA's weighting
-    return Prediction(mpg(b1, d1), mpg(b2, d2), mpg(b3, d3), L100KM_MPG / (100.0 * fc),
-                      mpg(f * t["hwfet_fuel_l"].to_numpy(), t["hwfet_km"].to_numpy()))
+    return Prediction(
+        mpg(b1, d1),
+        mpg(b2, d2),
+        mpg(b3, d3),
+        L100KM_MPG / (100.0 * fc),
+        mpg(f * t["hwfet_fuel_l"].to_numpy(), t["hwfet_km"].to_numpy()),
+    )
 
 
 @dataclass
@@ -208,9 +216,11 @@ def _check_cold(prm: dict) -> None:
 
 def _check_warmup(prm: dict) -> None:
     if (int(prm.get("shape_index", -1)), prm.get("heat_capacity_kj_per_k_l")) not in WARMUP_GRID:
-        raise ValueError(f"warm-up shape index {prm.get('shape_index')} / heat capacity "
-                         f"{prm.get('heat_capacity_kj_per_k_l')} kJ/K/L is not on the grid "
-                         f"{list(SHAPES)} x {HEAT_CAPACITIES_KJ_PER_K_L}")
+        raise ValueError(
+            f"warm-up shape index {prm.get('shape_index')} / heat capacity "
+            f"{prm.get('heat_capacity_kj_per_k_l')} kJ/K/L is not on the grid "
+            f"{list(SHAPES)} x {HEAT_CAPACITIES_KJ_PER_K_L}"
+        )
 
 
 @dataclass(frozen=True)
@@ -237,19 +247,32 @@ def register_extension(ext: Extension) -> Extension:
     return ext
 
 
-register_extension(Extension(
-    name="cold_start",
-    describe=lambda prm: (f"warm-up fuel penalty (1 + {prm['p']:.3f} exp(-t / {prm['tau_s']:g} s)) "
-                          "in the cold-start bag"),
-    fit_bag1=lambda t, f: dict(zip(("p", "tau_s"), fit_cold_start(t, f))), bag1_extra=_cold_extra, check=_check_cold))
+register_extension(
+    Extension(
+        name="cold_start",
+        describe=lambda prm: (
+            f"warm-up fuel penalty (1 + {prm['p']:.3f} exp(-t / {prm['tau_s']:g} s)) in the cold-start bag"
+        ),
+        fit_bag1=lambda t, f: dict(zip(("p", "tau_s"), fit_cold_start(t, f))),
+        bag1_extra=_cold_extra,
+        check=_check_cold,
+    )
+)
 
-register_extension(Extension(
-    name="cold_start_warmup",
-    describe=lambda prm: (f"physical warm-up fuel penalty (1 + {prm['a']:.3f} w(T)), w "
-                          f"{list(SHAPES)[int(prm['shape_index'])]} in the engine temperature T, heated by the "
-                          f"fuel energy, heat capacity {prm['heat_capacity_kj_per_k_l']:g} kJ/K per litre, "
-                          "in the cold-start bag"),
-    fit_bag1=fit_cold_start_warmup, bag1_extra=_warmup_extra, check=_check_warmup))
+register_extension(
+    Extension(
+        name="cold_start_warmup",
+        describe=lambda prm: (
+            f"physical warm-up fuel penalty (1 + {prm['a']:.3f} w(T)), w "
+            f"{list(SHAPES)[int(prm['shape_index'])]} in the engine temperature T, heated by the "
+            f"fuel energy, heat capacity {prm['heat_capacity_kj_per_k_l']:g} kJ/K per litre, "
+            "in the cold-start bag"
+        ),
+        fit_bag1=fit_cold_start_warmup,
+        bag1_extra=_warmup_extra,
+        check=_check_warmup,
+    )
+)
 
 #: the extensions that model the cold start (the diagnosis' ``cold_start`` cause): one of them
 #: per model, chosen by ``Specification.cold_start``
@@ -258,9 +281,13 @@ COLD_START_MODELS = ("cold_start", "cold_start_warmup")
 
 def _attribute_extension(attr: str) -> Extension:
     col, what = ATTRIBUTES[attr]
-    return Extension(name=attr, hot_columns=(col,),
-                     describe=lambda prm: (f"fuel factor log-linear in {col} ({what}): "
-                                           f"{100 * prm.get('slope_' + col, 0.0):+.2f} % per unit"))
+    return Extension(
+        name=attr,
+        hot_columns=(col,),
+        describe=lambda prm: (
+            f"fuel factor log-linear in {col} ({what}): {100 * prm.get('slope_' + col, 0.0):+.2f} % per unit"
+        ),
+    )
 
 
 for _a in ATTRIBUTES:
@@ -296,9 +323,15 @@ class FleetModel:
 
     def to_dict(self) -> dict:
         """A JSON-ready record that :meth:`from_dict` reads back (``analysis.json``'s ``model``)."""
-        return {"format": MODEL_FORMAT, "extensions": list(self.extensions), "b0": self.hot.b0,
-                "slopes": dict(self.hot.slopes), "x0": dict(self.hot.x0), "cold": dict(self.cold),
-                "estimator": self.estimator}
+        return {
+            "format": MODEL_FORMAT,
+            "extensions": list(self.extensions),
+            "b0": self.hot.b0,
+            "slopes": dict(self.hot.slopes),
+            "x0": dict(self.hot.x0),
+            "cold": dict(self.cold),
+            "estimator": self.estimator,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> "FleetModel":

@@ -9,8 +9,13 @@ import pandas as pd
 from benchkit.io.atomic import atomic_write_png
 
 
-def plot_fleet(table: pd.DataFrame, attribute_values: pd.Series | None, attribute: str, folder: str | Path,
-               extra_attributes: dict[str, pd.Series] | None = None) -> list[Path]:
+def plot_fleet(
+    table: pd.DataFrame,
+    attribute_values: pd.Series | None,
+    attribute: str,
+    folder: str | Path,
+    extra_attributes: dict[str, pd.Series] | None = None,
+) -> list[Path]:
     """Forecast vs measured (FTP, HWFET), the baseline error against the named cause
     (``error_vs_cause.png``) and against each attribute of ``extra_attributes``
     (``error_vs_<name>.png``: the attributes the extended model uses)."""
@@ -40,8 +45,10 @@ def plot_fleet(table: pd.DataFrame, attribute_values: pd.Series | None, attribut
     fig, ax = plt.subplots(figsize=(6, 4.5))
     if attribute == "cold_start":
         ax.scatter(table["baseline_bag3_err_pct"], table["baseline_bag1_err_pct"], s=14)
-        lim = [float(table[["baseline_bag3_err_pct", "baseline_bag1_err_pct"]].min().min()) - 2,
-               float(table[["baseline_bag3_err_pct", "baseline_bag1_err_pct"]].max().max()) + 2]
+        lim = [
+            float(table[["baseline_bag3_err_pct", "baseline_bag1_err_pct"]].min().min()) - 2,
+            float(table[["baseline_bag3_err_pct", "baseline_bag1_err_pct"]].max().max()) + 2,
+        ]
         ax.plot(lim, lim, "k--", lw=0.8, label="bag 1 = bag 3 (no cold-start effect)")
         ax.set_xlabel("baseline error, bag 3 (hot start) [%]")
         ax.set_ylabel("baseline error, bag 1 (cold start) [%]")
@@ -67,4 +74,3 @@ def _error_against(ax, table: pd.DataFrame, values: pd.Series, name: str) -> Non
     ax.set_xlabel(name)
     ax.set_ylabel("held-out error [%] (forecast - measured) / measured")
     ax.legend()
-

@@ -56,12 +56,18 @@ def _bag_sums(series, t0: float, t1: float) -> tuple[float, float]:
 def forecast_car(job: FleetJob) -> dict:
     """Simulate one car; never raises: a failure is recorded in ``error``."""
     row = job.row
-    out = {"row": int(row.get("row", 0)), "test_vehicle_id": str(row["test_vehicle_id"]),
-           "make": str(row["make"]), "model": str(row["model"]), "error": ""}
+    out = {
+        "row": int(row.get("row", 0)),
+        "test_vehicle_id": str(row["test_vehicle_id"]),
+        "make": str(row["make"]),
+        "model": str(row["model"]),
+        "error": "",
+    }
     try:
         ftp = get_cycle("ftp75")
-        dl = car_driveline(row, job.lookup.torque_loss_nm, job.map_max_torque_nm, job.defaults,
-                           cycles=(ftp, get_cycle("hwfet")))
+        dl = car_driveline(
+            row, job.lookup.torque_loss_nm, job.map_max_torque_nm, job.defaults, cycles=(ftp, get_cycle("hwfet"))
+        )
         r = simulate(dl, ftp, "driver")
         s = r.series
         for bag, (t0, t1) in ftp.phases.items():
@@ -72,8 +78,13 @@ def forecast_car(job: FleetJob) -> dict:
         t = b1["time_s"].to_numpy() - t0
         for tau in TAUS_S:
             out[f"cold_int_tau{tau:g}_l"] = float(np.trapezoid(rate_l_per_s * np.exp(-t / tau), t))
-        out |= warmup_integrals(t, b1["fuel_rate_lph"].to_numpy(), float(row["displacement_l"]),
-                                dl.fuel_density_kg_per_l, GASOLINE_LHV_J_PER_G)
+        out |= warmup_integrals(
+            t,
+            b1["fuel_rate_lph"].to_numpy(),
+            float(row["displacement_l"]),
+            dl.fuel_density_kg_per_l,
+            GASOLINE_LHV_J_PER_G,
+        )
         h = simulate(dl, get_cycle("hwfet"), "driver")
         out["hwfet_fuel_l"], out["hwfet_km"] = h.fuel_l, h.distance_km
         out["ftp_trace_ok"] = bool(r.trace["seconds_outside_tolerance"] <= 5.0)
@@ -85,8 +96,14 @@ def forecast_car(job: FleetJob) -> dict:
     return out
 
 
-def run_fleet(rows: list[dict], lookup, backend: Backend, *, defaults: GenericDefaults = GenericDefaults(),
-              on_progress: Callable[[int, int], None] | None = None) -> list[dict]:
+def run_fleet(
+    rows: list[dict],
+    lookup,
+    backend: Backend,
+    *,
+    defaults: GenericDefaults = GenericDefaults(),
+    on_progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
     """Forecast every row on ``backend``; results in the order of ``rows``.
 
     ``lookup`` is the generic map's :class:`~benchkit.maps.lookup.MapLookup`. A car whose task
@@ -98,8 +115,13 @@ def run_fleet(rows: list[dict], lookup, backend: Backend, *, defaults: GenericDe
     for k, res in enumerate(backend.imap_unordered(forecast_car, jobs), start=1):
         if res.error:
             r = jobs[res.index].row
-            out[res.index] = {"row": int(r.get("row", 0)), "test_vehicle_id": str(r["test_vehicle_id"]),
-                              "make": str(r["make"]), "model": str(r["model"]), "error": res.error}
+            out[res.index] = {
+                "row": int(r.get("row", 0)),
+                "test_vehicle_id": str(r["test_vehicle_id"]),
+                "make": str(r["make"]),
+                "model": str(r["model"]),
+                "error": res.error,
+            }
         else:
             out[res.index] = res.result
         if on_progress:

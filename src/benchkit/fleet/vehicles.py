@@ -52,7 +52,9 @@ class GenericDefaults:
     rated_speed_rpm: float = 6000.0  # (willans) the EPA table gives no rated speed
     friction_scale: float = 1.0  # (willans) factor on the engine model's friction (FMEP) terms
     fuel_scale: float = 1.0  # a fleet-wide fuel-map factor (modern engine vs the 1991 source map)
-    part_load_by_displacement: bool = True  # (scaled-advisor) part-load fuel like the displacement, full load like the power
+    part_load_by_displacement: bool = (
+        True  # (scaled-advisor) part-load fuel like the displacement, full load like the power
+    )
     j_engine_per_l_kgm2: float = 0.08
     j_cvt_input_kgm2: float = 0.05
     j_cvt_output_kgm2: float = 0.08
@@ -70,8 +72,12 @@ def scaled_cvt_loss(loss: CvtLoss, k: float) -> CvtLoss:
     compiled loop can run it; any other loss function is wrapped.
     """
     owner = getattr(loss, "__self__", None)
-    if (getattr(loss, "__name__", "") == "torque_loss_nm" and owner is not None and hasattr(owner, "maps")
-            and hasattr(owner, "bound")):
+    if (
+        getattr(loss, "__name__", "") == "torque_loss_nm"
+        and owner is not None
+        and hasattr(owner, "maps")
+        and hasattr(owner, "bound")
+    ):
         from benchkit.maps.lookup import MapLookup
 
         return MapLookup(owner.maps.scaled_in_torque(k), owner.method, bound=owner.bound).torque_loss_nm
@@ -89,9 +95,13 @@ ENGINES = ("willans", "scaled-advisor")
 def _scaled_advisor(row: dict, d: GenericDefaults):
     power_kw = float(row["rated_hp"]) * KW_PER_HP
     disp = float(row["displacement_l"])
-    return scaled_engine(power_kw / SOURCE_POWER_KW, fuel_cutoff_rpm=d.fuel_cutoff_rpm,
-                         idle_speed_rpm=d.idle_speed_rpm, displacement_l=disp,
-                         part_load_scale=disp / SOURCE_DISPLACEMENT_L if d.part_load_by_displacement else None)
+    return scaled_engine(
+        power_kw / SOURCE_POWER_KW,
+        fuel_cutoff_rpm=d.fuel_cutoff_rpm,
+        idle_speed_rpm=d.idle_speed_rpm,
+        displacement_l=disp,
+        part_load_scale=disp / SOURCE_DISPLACEMENT_L if d.part_load_by_displacement else None,
+    )
 
 
 def cylinders_of(row: dict) -> int:
@@ -111,8 +121,13 @@ def engine_coefficients(d: GenericDefaults) -> EngineModelCoefficients:
     m = d.friction_scale
     if not m > 0:
         raise ValueError(f"friction_scale must be > 0, got {m!r}")
-    return replace(c, fmep_const_bar=c.fmep_const_bar * m, fmep_load_per_imep=c.fmep_load_per_imep * m,
-                   fmep_sp_bar_s_per_m=c.fmep_sp_bar_s_per_m * m, fmep_sp2_bar_s2_per_m2=c.fmep_sp2_bar_s2_per_m2 * m)
+    return replace(
+        c,
+        fmep_const_bar=c.fmep_const_bar * m,
+        fmep_load_per_imep=c.fmep_load_per_imep * m,
+        fmep_sp_bar_s_per_m=c.fmep_sp_bar_s_per_m * m,
+        fmep_sp2_bar_s2_per_m2=c.fmep_sp2_bar_s2_per_m2 * m,
+    )
 
 
 def car_spec(row: dict, defaults: GenericDefaults = GenericDefaults()) -> CarSpec:
@@ -121,32 +136,53 @@ def car_spec(row: dict, defaults: GenericDefaults = GenericDefaults()) -> CarSpe
     if d.engine not in ENGINES:
         raise ValueError(f"unknown fleet engine {d.engine!r}; available: {', '.join(ENGINES)}")
     disp = float(row["displacement_l"])
-    spec = CarSpec(name=f"{row['make']} {row['model']} ({row['test_vehicle_id']})", mass_kg=float(row["etw_lb"]) * LB_KG,
-                   road_load=road_load_si(row["target_a_lbf"], row["target_b_lbf_per_mph"], row["target_c_lbf_per_mph2"]),
-                   rated_power_kw=float(row["rated_hp"]) * KW_PER_HP, displacement_l=disp,
-                   cylinders=cylinders_of(row), final_drive_ratio=float(row["axle_ratio"]),
-                   wheel_radius_m=d.wheel_radius_m, n_v_rpm_per_mph=float(row["n_v_ratio"]), ratio_spread=d.ratio_spread,
-                   rated_speed_rpm=d.rated_speed_rpm, idle_speed_rpm=d.idle_speed_rpm, fuel_cutoff_rpm=d.fuel_cutoff_rpm,
-                   j_engine_kgm2=d.j_engine_per_l_kgm2 * disp, j_cvt_input_kgm2=d.j_cvt_input_kgm2,
-                   j_cvt_output_kgm2=d.j_cvt_output_kgm2, j_wheel_kgm2=d.j_wheel_kgm2,
-                   engine_coefficients=engine_coefficients(d),
-                   notes={"fleet_row": int(row.get("row", 0)), "fleet_engine": d.engine})
+    spec = CarSpec(
+        name=f"{row['make']} {row['model']} ({row['test_vehicle_id']})",
+        mass_kg=float(row["etw_lb"]) * LB_KG,
+        road_load=road_load_si(row["target_a_lbf"], row["target_b_lbf_per_mph"], row["target_c_lbf_per_mph2"]),
+        rated_power_kw=float(row["rated_hp"]) * KW_PER_HP,
+        displacement_l=disp,
+        cylinders=cylinders_of(row),
+        final_drive_ratio=float(row["axle_ratio"]),
+        wheel_radius_m=d.wheel_radius_m,
+        n_v_rpm_per_mph=float(row["n_v_ratio"]),
+        ratio_spread=d.ratio_spread,
+        rated_speed_rpm=d.rated_speed_rpm,
+        idle_speed_rpm=d.idle_speed_rpm,
+        fuel_cutoff_rpm=d.fuel_cutoff_rpm,
+        j_engine_kgm2=d.j_engine_per_l_kgm2 * disp,
+        j_cvt_input_kgm2=d.j_cvt_input_kgm2,
+        j_cvt_output_kgm2=d.j_cvt_output_kgm2,
+        j_wheel_kgm2=d.j_wheel_kgm2,
+        engine_coefficients=engine_coefficients(d),
+        notes={"fleet_row": int(row.get("row", 0)), "fleet_engine": d.engine},
+    )
     engine = _scaled_advisor(row, d) if d.engine == "scaled-advisor" else car_engine(spec)
     if d.fuel_scale != 1.0:
         engine = replace(engine, fuel_g_per_s=[[z * d.fuel_scale for z in r] for r in engine.fuel_g_per_s])
     return replace(spec, engine=engine)
 
 
-def car_driveline(row: dict, cvt_loss: CvtLoss, map_max_torque_nm: float,
-                  defaults: GenericDefaults = GenericDefaults(), cycles=()) -> Driveline:
+def car_driveline(
+    row: dict, cvt_loss: CvtLoss, map_max_torque_nm: float, defaults: GenericDefaults = GenericDefaults(), cycles=()
+) -> Driveline:
     """The generic driveline of one fleet row (see module docstring); ``cycles``: the car's rated
     power is checked against each (``benchkit.sim.car.check_power_for``)."""
     spec = car_spec(row, defaults)
     assert spec.engine is not None  # car_spec always sets the engine
     k = max(spec.engine.max_torque_nm) / map_max_torque_nm
-    return build_car(replace(spec, notes={**spec.notes, "cvt_torque_scale": k}), scaled_cvt_loss(cvt_loss, k),
-                     cycles=cycles)
+    return build_car(
+        replace(spec, notes={**spec.notes, "cvt_torque_scale": k}), scaled_cvt_loss(cvt_loss, k), cycles=cycles
+    )
 
 
-__all__ = ["ENGINES", "GenericDefaults", "car_driveline", "car_spec", "cylinders_of", "overdrive_ratio", "road_load_si",
-           "scaled_cvt_loss"]
+__all__ = [
+    "ENGINES",
+    "GenericDefaults",
+    "car_driveline",
+    "car_spec",
+    "cylinders_of",
+    "overdrive_ratio",
+    "road_load_si",
+    "scaled_cvt_loss",
+]

@@ -68,8 +68,14 @@ def warmup_column(heat_capacity_kj_per_k_l: float, shape: str) -> str:
     return f"warmup_{shape}_c{heat_capacity_kj_per_k_l:g}_l"
 
 
-def engine_temperature_c(time_s, fuel_rate_lph, displacement_l: float, heat_capacity_kj_per_k_l,
-                         fuel_density_kg_per_l: float, lhv_j_per_g: float) -> np.ndarray:
+def engine_temperature_c(
+    time_s,
+    fuel_rate_lph,
+    displacement_l: float,
+    heat_capacity_kj_per_k_l,
+    fuel_density_kg_per_l: float,
+    lhv_j_per_g: float,
+) -> np.ndarray:
     """T(t) [°C] of the lumped engine along a fuel-rate series (module docstring; explicit Euler
     on the series' own steps, capped at the thermostat temperature): shape (steps,) for one heat
     capacity [kJ/K/L], (steps, m) for m of them."""
@@ -90,17 +96,29 @@ def engine_temperature_c(time_s, fuel_rate_lph, displacement_l: float, heat_capa
     return temp if c_l.ndim else temp[:, 0]
 
 
-def warmup_integrals(time_s, fuel_rate_lph, displacement_l: float, fuel_density_kg_per_l: float,
-                     lhv_j_per_g: float) -> dict[str, float]:
+def warmup_integrals(
+    time_s, fuel_rate_lph, displacement_l: float, fuel_density_kg_per_l: float, lhv_j_per_g: float
+) -> dict[str, float]:
     """J = int rate(t) w(T(t)) dt [L] over the series (time from the cold start [s], rate [L/h])
     for every heat capacity of the grid and every shape, keyed by :func:`warmup_column`."""
     t = np.asarray(time_s, float)
     rate_l_per_s = np.asarray(fuel_rate_lph, float) / 3600.0
-    temp = engine_temperature_c(t, fuel_rate_lph, displacement_l, HEAT_CAPACITIES_KJ_PER_K_L, fuel_density_kg_per_l,
-                                lhv_j_per_g)
-    return {warmup_column(c, shape): float(np.trapezoid(rate_l_per_s * w(temp[:, j]), t))
-            for shape, w in SHAPES.items() for j, c in enumerate(HEAT_CAPACITIES_KJ_PER_K_L)}
+    temp = engine_temperature_c(
+        t, fuel_rate_lph, displacement_l, HEAT_CAPACITIES_KJ_PER_K_L, fuel_density_kg_per_l, lhv_j_per_g
+    )
+    return {
+        warmup_column(c, shape): float(np.trapezoid(rate_l_per_s * w(temp[:, j]), t))
+        for shape, w in SHAPES.items()
+        for j, c in enumerate(HEAT_CAPACITIES_KJ_PER_K_L)
+    }
 
 
-__all__ = ["HEAT_CAPACITIES_KJ_PER_K_L", "SHAPES", "T_AMBIENT_C", "T_WARM_C", "engine_temperature_c",
-           "warmup_column", "warmup_integrals"]
+__all__ = [
+    "HEAT_CAPACITIES_KJ_PER_K_L",
+    "SHAPES",
+    "T_AMBIENT_C",
+    "T_WARM_C",
+    "engine_temperature_c",
+    "warmup_column",
+    "warmup_integrals",
+]

@@ -111,9 +111,13 @@ def output_error(path: str | Path, exc: OSError) -> str:
     """A one-line message for an output that could not be written (full disk, read-only, ...)."""
     import errno
 
-    why = {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only",
-           errno.EACCES: "permission denied", errno.EPERM: "permission denied",
-           errno.EDQUOT: "the disk quota is exceeded"}.get(exc.errno or 0, exc.strerror or type(exc).__name__)
+    why = {
+        errno.ENOSPC: "the disk is full",
+        errno.EROFS: "the file system is read-only",
+        errno.EACCES: "permission denied",
+        errno.EPERM: "permission denied",
+        errno.EDQUOT: "the disk quota is exceeded",
+    }.get(exc.errno or 0, exc.strerror or type(exc).__name__)
     return f"cannot write the outputs in {path}: {why} ({exc.strerror or exc})"
 
 

@@ -81,9 +81,12 @@ def read_campaign_meta(folder: str | Path) -> CampaignMeta:
     folder = Path(folder)
     path = folder / "campaign.json"
     if not path.is_file():
-        raise InputError(path, "campaign.json is missing: every campaign folder needs one "
-                               "(keys final_drive_ratio, sample_rate_hz, oil_temp_setpoint_c, "
-                               "oil_temp_tolerance_c; see the data contract)")
+        raise InputError(
+            path,
+            "campaign.json is missing: every campaign folder needs one "
+            "(keys final_drive_ratio, sample_rate_hz, oil_temp_setpoint_c, "
+            "oil_temp_tolerance_c; see the data contract)",
+        )
     raw = read_json_object(path)
     check_json_numbers(raw, path, CAMPAIGN_RANGES)  # finite and in range, key named
     try:

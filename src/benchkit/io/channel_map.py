@@ -25,8 +25,14 @@ from benchkit.io.errors import InputError, pydantic_problem
 from benchkit.io.units import UnitProblem, conversion
 
 #: every channel a run log can carry (data contract section 1)
-CONTRACT_CHANNELS = ("time_s", "input_speed_rpm", "input_torque_nm", "output_speed_rpm", "output_torque_nm",
-                     "oil_temp_c")
+CONTRACT_CHANNELS = (
+    "time_s",
+    "input_speed_rpm",
+    "input_torque_nm",
+    "output_speed_rpm",
+    "output_torque_nm",
+    "oil_temp_c",
+)
 
 
 class ChannelSpec(BaseModel):
@@ -92,18 +98,23 @@ def log_source(extra: dict | None, path: str | Path) -> LogSource:
     extra = extra or {}
     raw_map = extra.get("channel_map", {})
     if not isinstance(raw_map, dict):
-        raise InputError(path, "key 'channel_map': expected an object of contract channel -> "
-                               "{\"channel\": ..., \"unit\": ...}")
+        raise InputError(
+            path, 'key \'channel_map\': expected an object of contract channel -> {"channel": ..., "unit": ...}'
+        )
     twice = _keys_given_twice(path) if raw_map else []
     if twice:
-        raise InputError(path, f"key 'channel_map': {twice[0]} is given twice (JSON keeps only the last); "
-                               "map each contract channel once", channel=twice[0])
+        raise InputError(
+            path,
+            f"key 'channel_map': {twice[0]} is given twice (JSON keeps only the last); map each contract channel once",
+            channel=twice[0],
+        )
     pairs: list[tuple[str, ChannelSpec]] = []
     seen: dict[tuple[str | None, str], str] = {}
     for name, entry in raw_map.items():
         if name not in CONTRACT_CHANNELS:
-            raise InputError(path, f"key 'channel_map.{name}': not a contract channel; channels: "
-                                   + ", ".join(CONTRACT_CHANNELS))
+            raise InputError(
+                path, f"key 'channel_map.{name}': not a contract channel; channels: " + ", ".join(CONTRACT_CHANNELS)
+            )
         if isinstance(entry, str):
             entry = {"channel": entry}
         try:
@@ -112,9 +123,12 @@ def log_source(extra: dict | None, path: str | Path) -> LogSource:
             raise InputError(path, pydantic_problem(exc).replace("key '", f"key 'channel_map.{name}.")) from None
         key = (spec.group, spec.channel)
         if key in seen:
-            raise InputError(path, f"key 'channel_map': source channel '{spec.channel}' is mapped to both "
-                                   f"{seen[key]} and {name}; each source channel feeds one contract channel",
-                             channel=spec.channel)
+            raise InputError(
+                path,
+                f"key 'channel_map': source channel '{spec.channel}' is mapped to both "
+                f"{seen[key]} and {name}; each source channel feeds one contract channel",
+                channel=spec.channel,
+            )
         seen[key] = name
         if spec.unit is not None:
             try:
@@ -127,8 +141,11 @@ def log_source(extra: dict | None, path: str | Path) -> LogSource:
     except ValidationError as exc:
         raise InputError(path, pydantic_problem(exc).replace("key '", "key 'csv.")) from None
     if dialect.delimiter == "," and dialect.decimal_mark == ",":
-        raise InputError(path, "key 'csv': the delimiter and the decimal mark are both ','; "
-                               "a comma-decimal CSV needs another delimiter (';' or a tab)")
+        raise InputError(
+            path,
+            "key 'csv': the delimiter and the decimal mark are both ','; "
+            "a comma-decimal CSV needs another delimiter (';' or a tab)",
+        )
     return LogSource(channels=tuple(pairs), csv=dialect)
 
 

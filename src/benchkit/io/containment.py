@@ -34,8 +34,10 @@ def resolve_inside(folder: str | Path, name: str, what: str) -> Path:
     """
     folder = Path(folder)
     if PurePosixPath(name).is_absolute() or PureWindowsPath(name).is_absolute() or PureWindowsPath(name).drive:
-        raise InputError(folder, f"{what}: '{name}' is an absolute path; files must be named relative to the "
-                                 "folder and lie inside it")
+        raise InputError(
+            folder,
+            f"{what}: '{name}' is an absolute path; files must be named relative to the folder and lie inside it",
+        )
     parts = re.split(r"[\\/]", name)
     if ".." in parts:
         raise InputError(folder, f"{what}: '{name}' goes up with '..'; files must lie inside the folder")
@@ -46,8 +48,10 @@ def resolve_inside(folder: str | Path, name: str, what: str) -> Path:
     except (OSError, RuntimeError):  # a symlink loop
         raise InputError(folder, f"{what}: '{name}' cannot be resolved (a symlink loop?)") from None
     if real != root and root not in real.parents:
-        raise InputError(folder, f"{what}: '{name}' is a symlink (or under one) that leads outside the folder; "
-                                 "files must lie inside it")
+        raise InputError(
+            folder,
+            f"{what}: '{name}' is a symlink (or under one) that leads outside the folder; files must lie inside it",
+        )
     return path
 
 
@@ -59,6 +63,9 @@ def safe_output_name(campaign_id: str, source: str | Path) -> str:
     """
     cid = str(campaign_id)
     if not _SAFE_ID.fullmatch(cid) or cid != cid.strip():
-        raise InputError(source, f"key 'campaign': {cid!r} cannot name an output folder: use 1-128 letters, digits, "
-                                 "'.', '_', '+', '-' or spaces, starting with a letter or digit (no '/', no '..')")
+        raise InputError(
+            source,
+            f"key 'campaign': {cid!r} cannot name an output folder: use 1-128 letters, digits, "
+            "'.', '_', '+', '-' or spaces, starting with a letter or digit (no '/', no '..')",
+        )
     return cid

@@ -28,8 +28,10 @@ def read_cycle_table(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
     rows = [r for r in csv.reader(text.splitlines()) if any(cell.strip() for cell in r)]
     if not rows:
-        raise InputError(path, "empty file; expected a header row with time_s and speed_kmh "
-                               "(or speed_mps), then at least 2 data rows")
+        raise InputError(
+            path,
+            "empty file; expected a header row with time_s and speed_kmh (or speed_mps), then at least 2 data rows",
+        )
     header = [h.strip() for h in rows[0]]
     data = rows[1:]
     found = ", ".join(f"'{h}'" for h in header)
@@ -37,8 +39,11 @@ def read_cycle_table(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarr
         raise InputError(path, f"column 'time_s' [s] is missing; found {found}", channel="time_s")
     speed_cols = [c for c in ("speed_kmh", "speed_mps") if c in header]
     if not speed_cols:
-        raise InputError(path, f"no speed column: expected 'speed_kmh' [km/h] or 'speed_mps' [m/s]; "
-                               f"found {found}", channel="speed_kmh")
+        raise InputError(
+            path,
+            f"no speed column: expected 'speed_kmh' [km/h] or 'speed_mps' [m/s]; found {found}",
+            channel="speed_kmh",
+        )
     if len(speed_cols) == 2:
         raise InputError(path, "both 'speed_kmh' and 'speed_mps' are given; keep one", channel="speed_kmh")
     speed_col = speed_cols[0]
@@ -53,34 +58,45 @@ def read_cycle_table(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarr
             j = idx[c]
             cell = cells[j].strip() if j < len(cells) else ""
             if cell == "":
-                raise InputError(path, f"empty value (expected a number; the row has {len(cells)} "
-                                       f"fields, the header {len(header)})", row=r, channel=c)
+                raise InputError(
+                    path,
+                    f"empty value (expected a number; the row has {len(cells)} fields, the header {len(header)})",
+                    row=r,
+                    channel=c,
+                )
             try:
                 x = float(cell)
             except ValueError:
-                raise InputError(path, f"non-numeric value '{cell}' (expected a number)",
-                                 row=r, channel=c) from None
+                raise InputError(path, f"non-numeric value '{cell}' (expected a number)", row=r, channel=c) from None
             if not math.isfinite(x):
-                raise InputError(path, f"non-finite value '{cell}' (expected a finite number)",
-                                 row=r, channel=c)
+                raise InputError(path, f"non-finite value '{cell}' (expected a finite number)", row=r, channel=c)
             values[c][r - 1] = x
 
     t = values["time_s"]
     dt = np.diff(t)
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0)) + 2  # 1-based data row of the later sample
-        raise InputError(path, f"time_s is not strictly increasing ({t[k - 2]:g} s then {t[k - 1]:g} s)",
-                         row=k, channel="time_s")
+        raise InputError(
+            path, f"time_s is not strictly increasing ({t[k - 2]:g} s then {t[k - 1]:g} s)", row=k, channel="time_s"
+        )
     v = values[speed_col]
     if (v < 0).any():
         k = int(np.argmax(v < 0))
         unit = "km/h" if speed_col == "speed_kmh" else "m/s"
-        raise InputError(path, f"negative speed {v[k]:g} {unit} (speeds must be >= 0; the trace "
-                               f"cannot reverse)", row=k + 1, channel=speed_col)
+        raise InputError(
+            path,
+            f"negative speed {v[k]:g} {unit} (speeds must be >= 0; the trace cannot reverse)",
+            row=k + 1,
+            channel=speed_col,
+        )
     grade = values.get("grade")
     if grade is not None and (np.abs(grade) > MAX_ABS_GRADE).any():
         k = int(np.argmax(np.abs(grade) > MAX_ABS_GRADE))
-        raise InputError(path, f"grade {grade[k]:g} is steeper than +-{MAX_ABS_GRADE:g}; grade is "
-                               f"rise/run (0.05 = 5 %), not percent", row=k + 1, channel="grade")
+        raise InputError(
+            path,
+            f"grade {grade[k]:g} is steeper than +-{MAX_ABS_GRADE:g}; grade is rise/run (0.05 = 5 %), not percent",
+            row=k + 1,
+            channel="grade",
+        )
     speed_kmh = v * _KMH_PER_MPS if speed_col == "speed_mps" else v
     return t - t[0], speed_kmh, grade

@@ -37,8 +37,16 @@ from benchkit.io.run_log import (
 from benchkit.io.vehicle import VehicleSpec, read_vehicle
 
 #: channels every drum log must have (contract section 2, the paper's Table 2)
-REQUIRED_CHANNELS = ("time_s", "vehicle_speed_kmh", "engine_speed_rpm", "engine_torque_nm", "throttle_pct",
-                     "cvt_ratio", "oil_temp_c", "fuel_rate_lph")
+REQUIRED_CHANNELS = (
+    "time_s",
+    "vehicle_speed_kmh",
+    "engine_speed_rpm",
+    "engine_torque_nm",
+    "throttle_pct",
+    "cvt_ratio",
+    "oil_temp_c",
+    "fuel_rate_lph",
+)
 #: channels a drum log may have; they are kept when present
 OPTIONAL_CHANNELS = ("distance_km", "tcc_locked", "fuel_rate_ecu_lph")
 #: columns of ``tests.csv``
@@ -216,11 +224,16 @@ def read_drum_folder(folder: str | Path) -> DrumFolder:
             out.excluded.append({"file": entry.file, "reason": exc.reason})
     tests_dir = folder / "tests"
     if tests_dir.is_dir():
-        unlisted = sorted(str(p.relative_to(folder)) for p in tests_dir.rglob("*")
-                          if p.is_file() and not p.name.startswith(".") and p.resolve() not in listed)
+        unlisted = sorted(
+            str(p.relative_to(folder))
+            for p in tests_dir.rglob("*")
+            if p.is_file() and not p.name.startswith(".") and p.resolve() not in listed
+        )
         if unlisted:
-            out.warnings.append(f"{len(unlisted)} file(s) under tests/ are not listed in tests.csv and were not "
-                                "read: " + ", ".join(unlisted[:5]) + (" ..." if len(unlisted) > 5 else ""))
+            out.warnings.append(
+                f"{len(unlisted)} file(s) under tests/ are not listed in tests.csv and were not "
+                "read: " + ", ".join(unlisted[:5]) + (" ..." if len(unlisted) > 5 else "")
+            )
     return out
 
 
@@ -239,8 +252,9 @@ def _resolve(folder: Path, file: str, what: str = "tests.csv") -> Path:
 def _read_tests_csv(folder: Path) -> tuple[list[_Entry], list[dict]]:
     path = folder / "tests.csv"
     if not path.is_file():
-        raise InputError(path, "tests.csv is missing: it lists every drum test (columns "
-                               + ", ".join(TESTS_COLUMNS) + ")")
+        raise InputError(
+            path, "tests.csv is missing: it lists every drum test (columns " + ", ".join(TESTS_COLUMNS) + ")"
+        )
     try:
         df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
@@ -264,12 +278,21 @@ def _read_tests_csv(folder: Path) -> tuple[list[_Entry], list[dict]]:
             continue
         key = (entry.condition, entry.mode, entry.repeat)
         if entry.file in files:
-            excluded.append({"file": file, "reason": f"tests.csv row {k}: the same file is already listed in "
-                                                     f"row {files[entry.file]}"})
+            excluded.append(
+                {
+                    "file": file,
+                    "reason": f"tests.csv row {k}: the same file is already listed in row {files[entry.file]}",
+                }
+            )
         elif key in first_of:
-            excluded.append({"file": file, "reason": f"tests.csv row {k}: duplicate of row {first_of[key]} "
-                                                     f"(condition {entry.condition}, mode {entry.mode}, repeat "
-                                                     f"{entry.repeat}); the first is used"})
+            excluded.append(
+                {
+                    "file": file,
+                    "reason": f"tests.csv row {k}: duplicate of row {first_of[key]} "
+                    f"(condition {entry.condition}, mode {entry.mode}, repeat "
+                    f"{entry.repeat}); the first is used",
+                }
+            )
         else:
             first_of[key] = k
             files[entry.file] = k
@@ -287,16 +310,20 @@ def _parse_row(rec: dict, k: int) -> _Entry:
     cond = cond_raw.lower()
     m = _CONST_RE.fullmatch(cond)
     if not (cond in list_cycles() or m):
-        raise ValueError(f"condition '{cond_raw}' is not a bundled cycle ({', '.join(list_cycles())}) "
-                         f"or const<v> with v an integer speed in km/h")
+        raise ValueError(
+            f"condition '{cond_raw}' is not a bundled cycle ({', '.join(list_cycles())}) "
+            f"or const<v> with v an integer speed in km/h"
+        )
     try:
         cycle = get_cycle(cond)
     except ValueError as exc:
         raise ValueError(f"condition '{cond_raw}': {exc}") from None
     set_speed = float(m.group(1)) if m else None
     if set_speed is not None and not 0 < set_speed <= MAX_CONST_SPEED_KMH:
-        raise ValueError(f"condition '{cond_raw}': a constant-speed test needs a speed above 0 and at most "
-                         f"{MAX_CONST_SPEED_KMH:g} km/h")
+        raise ValueError(
+            f"condition '{cond_raw}': a constant-speed test needs a speed above 0 and at most "
+            f"{MAX_CONST_SPEED_KMH:g} km/h"
+        )
     mode = str(rec["mode"]).strip().lower()
     if mode not in MODES:
         raise ValueError(f"mode '{str(rec['mode']).strip()}' is not one of {', '.join(MODES)}")
@@ -307,8 +334,15 @@ def _parse_row(rec: dict, k: int) -> _Entry:
         raise ValueError(f"'repeat' = '{rep}' is not a whole number") from None
     if not np.isfinite(r) or r != int(r) or r < 1:
         raise ValueError(f"'repeat' = '{rep}' must be a whole number >= 1")
-    return _Entry(row=k, file=file, condition=cycle.name, mode=mode, repeat=int(r), set_speed_kmh=set_speed,
-                  cycle_duration_s=cycle.duration_s)
+    return _Entry(
+        row=k,
+        file=file,
+        condition=cycle.name,
+        mode=mode,
+        repeat=int(r),
+        set_speed_kmh=set_speed,
+        cycle_duration_s=cycle.duration_s,
+    )
 
 
 # -- one log -------------------------------------------------------------------------------
@@ -333,12 +367,25 @@ def _read_log(path: Path, entry: _Entry) -> DrumLog:
     else:
         distance = dist_int
     if not distance > 0:
-        raise InputError(path, f"no distance driven ({distance:g} km): the fuel consumption per distance is "
-                               "undefined", channel="distance_km" if "distance_km" in data else "vehicle_speed_kmh")
+        raise InputError(
+            path,
+            f"no distance driven ({distance:g} km): the fuel consumption per distance is undefined",
+            channel="distance_km" if "distance_km" in data else "vehicle_speed_kmh",
+        )
     fuel = float(np.trapezoid(data["fuel_rate_lph"], t)) / 3600.0
-    return DrumLog(file=entry.file, condition=entry.condition, mode=entry.mode, repeat=entry.repeat, channels=data,
-                   sample_rate_hz=1.0 / med, duration_s=duration, distance_km=distance, fuel_l=fuel, sha256=digest,
-                   flags=flags)
+    return DrumLog(
+        file=entry.file,
+        condition=entry.condition,
+        mode=entry.mode,
+        repeat=entry.repeat,
+        channels=data,
+        sample_rate_hz=1.0 / med,
+        duration_s=duration,
+        distance_km=distance,
+        fuel_l=fuel,
+        sha256=digest,
+        flags=flags,
+    )
 
 
 def _channels(path: Path, table: pa.Table) -> tuple[dict[str, np.ndarray], list[str]]:
@@ -347,8 +394,9 @@ def _channels(path: Path, table: pa.Table) -> tuple[dict[str, np.ndarray], list[
     n = table.num_rows
     if n < 2:
         raise InputError(path, f"only {n} sample(s); a drum log needs at least {MIN_SAMPLE_RATE_HZ:g} per second")
-    data = numeric_channels(path, table, columns, (*REQUIRED_CHANNELS, *(c for c in OPTIONAL_CHANNELS if c in columns)),
-                            allow_boolean=True)
+    data = numeric_channels(
+        path, table, columns, (*REQUIRED_CHANNELS, *(c for c in OPTIONAL_CHANNELS if c in columns)), allow_boolean=True
+    )
     rows = np.arange(1, n + 1)  # 1-based data rows of the file, kept through NaN removal
     flags: list[str] = []
     nan = np.zeros(n, dtype=bool)
@@ -361,10 +409,13 @@ def _channels(path: Path, table: pa.Table) -> tuple[dict[str, np.ndarray], list[
         gap_s = gap * med
         if not np.isfinite(gap_s) or gap_s > MAX_NAN_GAP_S + _TIME_EPS_S:
             start = _longest_gap_start(nan, gap)
-            names = [k for k, a in data.items() if not np.isfinite(a[start:start + gap]).all()]
-            raise InputError(path, f"a NaN gap of {gap} samples ({gap_s:.3g} s) in {names}, "
-                                   f"starting here: longer than the {MAX_NAN_GAP_S:g} s that are bridged",
-                             row=start + 1)
+            names = [k for k, a in data.items() if not np.isfinite(a[start : start + gap]).all()]
+            raise InputError(
+                path,
+                f"a NaN gap of {gap} samples ({gap_s:.3g} s) in {names}, "
+                f"starting here: longer than the {MAX_NAN_GAP_S:g} s that are bridged",
+                row=start + 1,
+            )
         flags.append(f"nan_gap:{int(nan.sum())}")
         keep = ~nan
         data = {k: a[keep] for k, a in data.items()}
@@ -375,14 +426,21 @@ def _channels(path: Path, table: pa.Table) -> tuple[dict[str, np.ndarray], list[
     dt = np.diff(t)
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0))
-        raise InputError(path, f"time_s is not strictly increasing ({t[k]:g} then {t[k + 1]:g} s)",
-                         row=int(rows[k + 1]), channel="time_s")
+        raise InputError(
+            path,
+            f"time_s is not strictly increasing ({t[k]:g} then {t[k + 1]:g} s)",
+            row=int(rows[k + 1]),
+            channel="time_s",
+        )
     med = float(np.median(dt))
     limit = (1.0 + SAMPLE_INTERVAL_TOLERANCE) / MIN_SAMPLE_RATE_HZ
     if med > limit:
-        raise InputError(path, f"sample interval {med:.4g} s ({1 / med:.4g} Hz): a drum log needs "
-                               f"{MIN_SAMPLE_RATE_HZ:g} Hz or faster (median interval <= {limit:.4g} s)",
-                         channel="time_s")
+        raise InputError(
+            path,
+            f"sample interval {med:.4g} s ({1 / med:.4g} Hz): a drum log needs "
+            f"{MIN_SAMPLE_RATE_HZ:g} Hz or faster (median interval <= {limit:.4g} s)",
+            channel="time_s",
+        )
     for name, (lo, lo_in, hi, hi_in, unit, words) in PLAUSIBLE_RANGES.items():
         if name not in data:
             continue
@@ -390,16 +448,24 @@ def _channels(path: Path, table: pa.Table) -> tuple[dict[str, np.ndarray], list[
         ok = (a >= lo if lo_in else a > lo) & (a <= hi if hi_in else a < hi)
         if not ok.all():
             k = int(np.argmax(~ok))
-            raise InputError(path, f"{name} = {a[k]:g}{' ' + unit if unit else ''} at t = {t[k]:g} s is outside "
-                                   f"the plausible range ({words}); {int((~ok).sum())} sample(s) outside",
-                             row=int(rows[k]), channel=name)
+            raise InputError(
+                path,
+                f"{name} = {a[k]:g}{' ' + unit if unit else ''} at t = {t[k]:g} s is outside "
+                f"the plausible range ({words}); {int((~ok).sum())} sample(s) outside",
+                row=int(rows[k]),
+                channel=name,
+            )
     if "tcc_locked" in data:
         a = data["tcc_locked"]
         ok = (a == 0.0) | (a == 1.0)
         if not ok.all():
             k = int(np.argmax(~ok))
-            raise InputError(path, f"tcc_locked = {a[k]:g} at t = {t[k]:g} s: expected 0 or 1",
-                             row=int(rows[k]), channel="tcc_locked")
+            raise InputError(
+                path,
+                f"tcc_locked = {a[k]:g} at t = {t[k]:g} s: expected 0 or 1",
+                row=int(rows[k]),
+                channel="tcc_locked",
+            )
     return data, flags
 
 
@@ -413,22 +479,37 @@ def _check_coverage(path: Path, entry: _Entry, speed_kmh: np.ndarray, duration_s
     if entry.set_speed_kmh is None:
         need = entry.cycle_duration_s - CYCLE_END_TOLERANCE_S
         if duration_s < need:
-            raise InputError(path, f"does not cover the {entry.condition} cycle: {duration_s:.1f} s logged, the "
-                                   f"cycle lasts {entry.cycle_duration_s:g} s (at least {need:g} s needed)",
-                             channel="time_s")
+            raise InputError(
+                path,
+                f"does not cover the {entry.condition} cycle: {duration_s:.1f} s logged, the "
+                f"cycle lasts {entry.cycle_duration_s:g} s (at least {need:g} s needed)",
+                channel="time_s",
+            )
         if duration_s > entry.cycle_duration_s + CYCLE_OVERRUN_TOLERANCE_S:
-            raise InputError(path, f"does not match the {entry.condition} cycle: {duration_s:.1f} s logged, the cycle "
-                                   f"lasts {entry.cycle_duration_s:g} s (at most {CYCLE_OVERRUN_TOLERANCE_S:g} s more "
-                                   "allowed): is the condition in tests.csv right?", channel="time_s")
+            raise InputError(
+                path,
+                f"does not match the {entry.condition} cycle: {duration_s:.1f} s logged, the cycle "
+                f"lasts {entry.cycle_duration_s:g} s (at most {CYCLE_OVERRUN_TOLERANCE_S:g} s more "
+                "allowed): is the condition in tests.csv right?",
+                channel="time_s",
+            )
         return
     v = entry.set_speed_kmh
     if duration_s < CONST_MIN_HOLD_S - _TIME_EPS_S:
-        raise InputError(path, f"{entry.condition}: holds the speed for {duration_s:.1f} s only; a constant-speed "
-                               f"test needs at least {CONST_MIN_HOLD_S:g} s", channel="time_s")
+        raise InputError(
+            path,
+            f"{entry.condition}: holds the speed for {duration_s:.1f} s only; a constant-speed "
+            f"test needs at least {CONST_MIN_HOLD_S:g} s",
+            channel="time_s",
+        )
     mean = float(speed_kmh.mean())
     if abs(mean - v) > CONST_SPEED_TOLERANCE_KMH:
-        raise InputError(path, f"{entry.condition}: mean speed {mean:.2f} km/h does not hold {v:g} km/h "
-                               f"(within ±{CONST_SPEED_TOLERANCE_KMH:g} km/h)", channel="vehicle_speed_kmh")
+        raise InputError(
+            path,
+            f"{entry.condition}: mean speed {mean:.2f} km/h does not hold {v:g} km/h "
+            f"(within ±{CONST_SPEED_TOLERANCE_KMH:g} km/h)",
+            channel="vehicle_speed_kmh",
+        )
 
 
 def _check_cycle_trace(path: Path, entry: _Entry, t: np.ndarray, v: np.ndarray) -> None:
@@ -443,12 +524,19 @@ def _check_cycle_trace(path: Path, entry: _Entry, t: np.ndarray, v: np.ndarray) 
     want_km = float(np.trapezoid(cycle.speed_kmh, cycle.time_s)) / 3600.0
     got_km = float(np.trapezoid(v[within], rel[within])) / 3600.0
     if want_km > 0 and abs(got_km - want_km) > CYCLE_DISTANCE_TOLERANCE * want_km:
-        raise InputError(path, f"does not match the {entry.condition} cycle: {got_km:.2f} km driven over the cycle's "
-                               f"{cycle.duration_s:g} s, the cycle covers {want_km:.2f} km (±{CYCLE_DISTANCE_TOLERANCE:.0%} "
-                               "allowed): is the condition in tests.csv right?", channel="vehicle_speed_kmh")
+        raise InputError(
+            path,
+            f"does not match the {entry.condition} cycle: {got_km:.2f} km driven over the cycle's "
+            f"{cycle.duration_s:g} s, the cycle covers {want_km:.2f} km (±{CYCLE_DISTANCE_TOLERANCE:.0%} "
+            "allowed): is the condition in tests.csv right?",
+            channel="vehicle_speed_kmh",
+        )
     trace = np.interp(rel[within], cycle.time_s, cycle.speed_kmh)
     rms = float(np.sqrt(np.mean((v[within] - trace) ** 2)))
     if rms > CYCLE_SPEED_RMS_KMH:
-        raise InputError(path, f"does not follow the {entry.condition} speed trace: RMS deviation {rms:.1f} km/h "
-                               f"(at most {CYCLE_SPEED_RMS_KMH:g} km/h): is the condition in tests.csv right?",
-                         channel="vehicle_speed_kmh")
+        raise InputError(
+            path,
+            f"does not follow the {entry.condition} speed trace: RMS deviation {rms:.1f} km/h "
+            f"(at most {CYCLE_SPEED_RMS_KMH:g} km/h): is the condition in tests.csv right?",
+            channel="vehicle_speed_kmh",
+        )

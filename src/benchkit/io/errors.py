@@ -16,8 +16,7 @@ class InputError(Exception):
     channel : column name, where one column is at fault
     """
 
-    def __init__(self, path: str | Path, problem: str, *, row: int | None = None,
-                 channel: str | None = None):
+    def __init__(self, path: str | Path, problem: str, *, row: int | None = None, channel: str | None = None):
         self.path = str(path)
         self.problem = problem
         self.row = row

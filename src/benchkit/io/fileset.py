@@ -51,8 +51,9 @@ def settle(folder: str | Path, manifest: str) -> str:
     return "rolled_forward"
 
 
-def commit(folder: str | Path, files: dict[str, bytes], manifest: str,
-           make_manifest: Callable[[dict[str, str]], bytes]) -> Path:
+def commit(
+    folder: str | Path, files: dict[str, bytes], manifest: str, make_manifest: Callable[[dict[str, str]], bytes]
+) -> Path:
     """Write ``files`` and the manifest into ``folder`` as one set (module docstring).
 
     ``make_manifest`` gets ``{name: sha256}`` of the files and returns the manifest's bytes.

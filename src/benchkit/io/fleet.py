@@ -14,11 +14,19 @@ from benchkit.io.errors import InputError
 
 #: columns a fleet table must have, with their plausible range (None: text)
 FLEET_COLUMNS: dict[str, tuple[float, float] | None] = {
-    "make": None, "model": None, "test_vehicle_id": None,
-    "displacement_l": (0.5, 8.0), "rated_hp": (40.0, 800.0), "etw_lb": (1500.0, 8000.0),
-    "axle_ratio": (1.5, 10.0), "n_v_ratio": (10.0, 80.0),
-    "target_a_lbf": (5.0, 200.0), "target_b_lbf_per_mph": (-5.0, 5.0), "target_c_lbf_per_mph2": (0.005, 0.2),
-    "ftp_mpg": (5.0, 150.0), "hwfet_mpg": (5.0, 150.0),
+    "make": None,
+    "model": None,
+    "test_vehicle_id": None,
+    "displacement_l": (0.5, 8.0),
+    "rated_hp": (40.0, 800.0),
+    "etw_lb": (1500.0, 8000.0),
+    "axle_ratio": (1.5, 10.0),
+    "n_v_ratio": (10.0, 80.0),
+    "target_a_lbf": (5.0, 200.0),
+    "target_b_lbf_per_mph": (-5.0, 5.0),
+    "target_c_lbf_per_mph2": (0.005, 0.2),
+    "ftp_mpg": (5.0, 150.0),
+    "hwfet_mpg": (5.0, 150.0),
 }
 #: optional measured columns (NaN allowed: that bag is then not compared)
 OPTIONAL_COLUMNS = ("ftp_bag1_mpg", "ftp_bag2_mpg", "ftp_bag3_mpg", "drive_system_code", "cylinders", "engine_code")
@@ -43,14 +51,20 @@ def read_fleet(path: str | Path) -> FleetTable:
         raise InputError(path, f"not a readable CSV table: {str(exc).strip()}") from None
     missing = [c for c in FLEET_COLUMNS if c not in df.columns]
     if missing:
-        raise InputError(path, f"required columns missing: {', '.join(missing)}; found {list(df.columns)}",
-                         channel=missing[0])
+        raise InputError(
+            path, f"required columns missing: {', '.join(missing)}; found {list(df.columns)}", channel=missing[0]
+        )
     good, refused = [], []
     for k, rec in enumerate(df.to_dict("records"), start=1):
         problem = _row_problem(rec)
         if problem:
-            refused.append({"row": k, "test_vehicle_id": str(rec.get("test_vehicle_id", "")),
-                            "reason": f"{path.name} row {k}: {problem}"})
+            refused.append(
+                {
+                    "row": k,
+                    "test_vehicle_id": str(rec.get("test_vehicle_id", "")),
+                    "reason": f"{path.name} row {k}: {problem}",
+                }
+            )
         else:
             good.append({"row": k, **rec})
     rows = pd.DataFrame(good)

@@ -20,8 +20,9 @@ from benchkit.io.resample import common_grid
 from benchkit.io.units import UnitProblem, conversion, same_unit
 
 
-def unit_conversion(path: Path, contract: str, source_name: str, file_unit: str | None,
-                    map_unit: str | None) -> tuple[float, float]:
+def unit_conversion(
+    path: Path, contract: str, source_name: str, file_unit: str | None, map_unit: str | None
+) -> tuple[float, float]:
     """``(scale, offset)`` onto the contract unit from the file's and the channel map's unit.
 
     Both given: they must agree. Neither: only a channel under its contract name is taken in the
@@ -29,26 +30,35 @@ def unit_conversion(path: Path, contract: str, source_name: str, file_unit: str 
     """
     try:
         if map_unit is not None and file_unit is not None and not same_unit(file_unit, map_unit, contract):
-            raise InputError(path, f"the file gives unit '{file_unit}', campaign.json's channel_map.{contract}.unit "
-                                   f"says '{map_unit}'", channel=source_name)
+            raise InputError(
+                path,
+                f"the file gives unit '{file_unit}', campaign.json's channel_map.{contract}.unit says '{map_unit}'",
+                channel=source_name,
+            )
         unit = map_unit if map_unit is not None else file_unit
         if unit is None:
             if source_name == contract:
                 return 1.0, 0.0
-            raise InputError(path, f"no unit for '{source_name}' (mapped to {contract}): the file states none; give "
-                                   f"\"unit\" in campaign.json's channel_map.{contract}", channel=source_name)
+            raise InputError(
+                path,
+                f"no unit for '{source_name}' (mapped to {contract}): the file states none; give "
+                f'"unit" in campaign.json\'s channel_map.{contract}',
+                channel=source_name,
+            )
         return conversion(unit, contract)
     except UnitProblem as exc:
         raise InputError(path, f"{exc} (the channel is mapped to {contract})", channel=source_name) from None
 
 
 def _missing(path: Path, contract: str, name: str, found: list[str]) -> InputError:
-    return InputError(path, f"channel '{name}' (channel_map.{contract} in campaign.json) is missing; found {found}",
-                      channel=name)
+    return InputError(
+        path, f"channel '{name}' (channel_map.{contract} in campaign.json) is missing; found {found}", channel=name
+    )
 
 
-def contract_table(path: Path, raw: RawLog, source: LogSource, needed, sample_rate_hz: float | None,
-                   tolerance: float) -> pa.Table:
+def contract_table(
+    path: Path, raw: RawLog, source: LogSource, needed, sample_rate_hz: float | None, tolerance: float
+) -> pa.Table:
     """The contract channels ``needed`` of a read log as an Arrow table (see the module docstring)."""
     if isinstance(raw, pa.Table):
         return _tabular(path, raw, source, needed)

@@ -36,4 +36,6 @@ def read_parquet(path: str | Path, if_missing: str = "no such file", if_broken: 
         return pq.read_table(path, page_checksum_verification=True).to_pandas()
     except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for a broken file
         why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise InputError(path, f"not a readable Parquet file ({why})" + (f": {if_broken}" if if_broken else "")) from None
+        raise InputError(
+            path, f"not a readable Parquet file ({why})" + (f": {if_broken}" if if_broken else "")
+        ) from None

@@ -30,17 +30,25 @@ def check_time_base(path: Path, channel: str, t: np.ndarray, sample_rate_hz: flo
     dt = np.diff(t)
     if not (dt > 0).all():
         k = int(np.argmax(~(dt > 0))) + 2
-        raise InputError(path, f"time stamps are not strictly increasing ({t[k - 2]:g} then {t[k - 1]:g} s "
-                               f"at sample {k})", channel=channel)
+        raise InputError(
+            path,
+            f"time stamps are not strictly increasing ({t[k - 2]:g} then {t[k - 1]:g} s at sample {k})",
+            channel=channel,
+        )
     med = float(np.median(dt))
     nominal = 1.0 / sample_rate_hz
     if abs(med - nominal) > tolerance * nominal:
-        raise InputError(path, f"sampled at {1 / med:.4g} Hz (median interval {med:.4g} s); campaign.json says "
-                               f"{sample_rate_hz:g} Hz, and every channel must be logged at that rate", channel=channel)
+        raise InputError(
+            path,
+            f"sampled at {1 / med:.4g} Hz (median interval {med:.4g} s); campaign.json says "
+            f"{sample_rate_hz:g} Hz, and every channel must be logged at that rate",
+            channel=channel,
+        )
 
 
-def common_grid(path: Path, series: dict[str, tuple[str, np.ndarray, np.ndarray]], sample_rate_hz: float,
-                tolerance: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def common_grid(
+    path: Path, series: dict[str, tuple[str, np.ndarray, np.ndarray]], sample_rate_hz: float, tolerance: float
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """One time grid and every channel's values on it.
 
     Parameters

@@ -89,8 +89,9 @@ def _parse_row(rec: dict, k: int) -> dict:
         raise ValueError(f"kind '{kind}' is not one of {', '.join(KINDS)}")
     rec = {**rec, "kind": kind}
     need = REQUIRED_BY_KIND[kind]
-    nums = {col: _num(rec, col, col in need) for col in ("ratio", "input_speed_rpm", "input_torque_nm",
-                                                         "output_speed_rpm")}
+    nums = {
+        col: _num(rec, col, col in need) for col in ("ratio", "input_speed_rpm", "input_torque_nm", "output_speed_rpm")
+    }
     out = {"row": k, "file": file, "kind": kind, **nums}
     if kind == "cvt" and nums["ratio"] <= 0:
         raise ValueError("'ratio' must be positive")

@@ -50,8 +50,9 @@ class RunLog:
     flags: list[str] = field(default_factory=list)
 
 
-def read_table(path: Path, source: LogSource | None = None, kind: str | None = None,
-               sample_rate_hz: float | None = None) -> tuple[pa.Table, str]:
+def read_table(
+    path: Path, source: LogSource | None = None, kind: str | None = None, sample_rate_hz: float | None = None
+) -> tuple[pa.Table, str]:
     """Read a run log once: its Arrow table and the SHA-256 of its bytes.
 
     Parameters
@@ -77,8 +78,9 @@ def read_table(path: Path, source: LogSource | None = None, kind: str | None = N
     if isinstance(raw, pa.Table) and not source.mapped:
         return raw, digest
     if kind is None and not isinstance(raw, pa.Table):
-        raise InputError(path, f"{fmt.name} logs are read for bench runs (benchkit reduce) only; give this log "
-                               "as CSV or Parquet")
+        raise InputError(
+            path, f"{fmt.name} logs are read for bench runs (benchkit reduce) only; give this log as CSV or Parquet"
+        )
     needed = CHANNELS_BY_KIND[kind] if kind is not None else None
     return contract_table(path, raw, source, needed, sample_rate_hz, SAMPLE_RATE_TOLERANCE), digest
 
@@ -90,8 +92,10 @@ def missing_channel_problem(name: str, columns: list[str]) -> str:
     stem, unit = name.rsplit("_", 1)
     near = [c for c in columns if c.startswith(stem + "_") or c == stem]
     if near:
-        return (f"channel '{name}' is missing; found {near}: wrong unit or name, the contract "
-                f"expects '{name}' in {_UNIT_WORDS.get(unit, unit)}")
+        return (
+            f"channel '{name}' is missing; found {near}: wrong unit or name, the contract "
+            f"expects '{name}' in {_UNIT_WORDS.get(unit, unit)}"
+        )
     return f"required channel '{name}' is missing; found {columns}"
 
 
@@ -104,16 +108,20 @@ def require_columns(path: Path, table: pa.Table, required) -> list[str]:
     return columns
 
 
-def numeric_channels(path: Path, table: pa.Table, columns: list[str], names, *,
-                     allow_boolean: bool = False) -> dict[str, np.ndarray]:
+def numeric_channels(
+    path: Path, table: pa.Table, columns: list[str], names, *, allow_boolean: bool = False
+) -> dict[str, np.ndarray]:
     """The named columns as float64 arrays (an all-empty column: NaN); :class:`InputError` naming
     the first non-numeric value's row and channel."""
     idx = {c: i for i, c in enumerate(columns)}
     data: dict[str, np.ndarray] = {}
     for name in names:
         col = table.column(idx[name])
-        numeric = pa.types.is_floating(col.type) or pa.types.is_integer(col.type) or \
-            (allow_boolean and pa.types.is_boolean(col.type))
+        numeric = (
+            pa.types.is_floating(col.type)
+            or pa.types.is_integer(col.type)
+            or (allow_boolean and pa.types.is_boolean(col.type))
+        )
         if pa.types.is_null(col.type):
             data[name] = np.full(table.num_rows, np.nan)
         elif numeric:
@@ -142,31 +150,41 @@ def validate_table(path: Path, table: pa.Table, kind: str, sample_rate_hz: float
         first = int(np.argmax(nan)) + 1
         if share > MAX_NAN_FRACTION or gap > MAX_NAN_GAP_SAMPLES or nan[0]:
             names = [k for k, a in data.items() if not np.isfinite(a).all()]
-            raise InputError(path, f"{int(nan.sum())} NaN samples ({share:.1%}), longest gap {gap} samples, first at "
-                                   f"data row {first}, in {names}: more than the {MAX_NAN_GAP_SAMPLES}-sample gaps "
-                                   f"and {MAX_NAN_FRACTION:.0%} that are bridged")
+            raise InputError(
+                path,
+                f"{int(nan.sum())} NaN samples ({share:.1%}), longest gap {gap} samples, first at "
+                f"data row {first}, in {names}: more than the {MAX_NAN_GAP_SAMPLES}-sample gaps "
+                f"and {MAX_NAN_FRACTION:.0%} that are bridged",
+            )
         flags.append(f"nan_gap:{int(nan.sum())}")
         data = {k: a[~nan] for k, a in data.items()}
     t = data["time_s"]
     dt = np.diff(t)
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0)) + 2
-        raise InputError(path, f"time_s is not strictly increasing ({t[k - 2]:g} then {t[k - 1]:g} s)",
-                         row=k, channel="time_s")
+        raise InputError(
+            path, f"time_s is not strictly increasing ({t[k - 2]:g} then {t[k - 1]:g} s)", row=k, channel="time_s"
+        )
     med = float(np.median(dt))
     nominal = 1.0 / sample_rate_hz
     if abs(med - nominal) > SAMPLE_RATE_TOLERANCE * nominal:
-        raise InputError(path, f"sample interval {med:.4g} s ({1 / med:.4g} Hz); campaign.json says "
-                               f"{sample_rate_hz:g} Hz", channel="time_s")
+        raise InputError(
+            path,
+            f"sample interval {med:.4g} s ({1 / med:.4g} Hz); campaign.json says {sample_rate_hz:g} Hz",
+            channel="time_s",
+        )
     duration = float(t[-1] - t[0] + med)
     if duration < MIN_DURATION_FRACTION * duration_s:
-        raise InputError(path, f"truncated: {duration:.2f} s logged ({n} samples), expected {duration_s:g} s "
-                               f"at {sample_rate_hz:g} Hz")
+        raise InputError(
+            path,
+            f"truncated: {duration:.2f} s logged ({n} samples), expected {duration_s:g} s at {sample_rate_hz:g} Hz",
+        )
     return RunLog(path=path, channels=data, n_samples=n, duration_s=duration, flags=flags)
 
 
-def read_run_log(path: str | Path, kind: str, sample_rate_hz: float, duration_s: float = 10.0,
-                 source: LogSource | None = None) -> RunLog:
+def read_run_log(
+    path: str | Path, kind: str, sample_rate_hz: float, duration_s: float = 10.0, source: LogSource | None = None
+) -> RunLog:
     """Read and validate one run log.
 
     Parameters

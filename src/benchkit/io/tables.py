@@ -41,8 +41,9 @@ def read_numeric_csv(path: str | Path, columns: tuple[str, ...]) -> pd.DataFrame
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         col = next(c for c in columns if not np.isfinite(float(num[c].iloc[row])))
-        raise InputError(path, f"value {df[col].iloc[row]!r} is empty, not a number or not finite", row=row + 1,
-                         channel=col)
+        raise InputError(
+            path, f"value {df[col].iloc[row]!r} is empty, not a number or not finite", row=row + 1, channel=col
+        )
     df[list(columns)] = num.astype(float)
     return df
 
@@ -81,24 +82,39 @@ def read_schedule_table(path: str | Path) -> ScheduleTable:
     if len(axes) != 1:
         extra = [c for c in head.columns if c not in ("vehicle_speed_kmh", "input_speed_rpm")]
         what = "both" if len(axes) > 1 else f"neither (found {extra})"
-        raise InputError(path, f"the schedule's second axis must be one column named {' or '.join(SCHEDULE_AXES)}; "
-                               f"it has {what}", channel=(axes[1] if len(axes) > 1 else (extra[0] if extra else None)))
+        raise InputError(
+            path,
+            f"the schedule's second axis must be one column named {' or '.join(SCHEDULE_AXES)}; it has {what}",
+            channel=(axes[1] if len(axes) > 1 else (extra[0] if extra else None)),
+        )
     axis = axes[0]
     df = read_numeric_csv(path, ("vehicle_speed_kmh", axis, "input_speed_rpm"))
     out = (df[axis] < 0.0) | (df[axis] > 100.0)
     if out.any():
         row = int(np.flatnonzero(out)[0])
         raise InputError(path, f"{axis} {df[axis].iloc[row]:g} is outside 0..100 %", row=row + 1, channel=axis)
-    for col, ok in (("vehicle_speed_kmh", df["vehicle_speed_kmh"] >= 0.0), ("input_speed_rpm", df["input_speed_rpm"] > 0.0)):
+    for col, ok in (
+        ("vehicle_speed_kmh", df["vehicle_speed_kmh"] >= 0.0),
+        ("input_speed_rpm", df["input_speed_rpm"] > 0.0),
+    ):
         if not ok.all():
             row = int(np.flatnonzero(~ok.to_numpy())[0])
-            raise InputError(path, f"{col} {df[col].iloc[row]:g} must be {'>= 0' if col.startswith('v') else '> 0'}",
-                             row=row + 1, channel=col)
+            raise InputError(
+                path,
+                f"{col} {df[col].iloc[row]:g} must be {'>= 0' if col.startswith('v') else '> 0'}",
+                row=row + 1,
+                channel=col,
+            )
     grid = _full_grid(df, path, "vehicle_speed_kmh", axis, "input_speed_rpm", "schedule")
     if len(grid.index) < 2 or len(grid.columns) < 2:
         raise InputError(path, f"the schedule must be a full grid of at least 2 vehicle speeds x 2 {axis} values")
-    return ScheduleTable(grid.index.astype(float).tolist(), axis, grid.columns.astype(float).tolist(),
-                         grid.to_numpy(float).tolist(), str(path))
+    return ScheduleTable(
+        grid.index.astype(float).tolist(),
+        axis,
+        grid.columns.astype(float).tolist(),
+        grid.to_numpy(float).tolist(),
+        str(path),
+    )
 
 
 @dataclass(frozen=True)
@@ -120,8 +136,9 @@ def read_engine_tables(fuel_map: str | Path, full_load: str | Path) -> EngineTab
     if (fl["motoring_torque_nm"] > 0).any():
         raise InputError(full_load, "motoring_torque_nm must be zero or negative", channel="motoring_torque_nm")
     if not (fl["max_torque_nm"] > fl["motoring_torque_nm"]).all():
-        raise InputError(full_load, "max_torque_nm must exceed motoring_torque_nm at every speed",
-                         channel="max_torque_nm")
+        raise InputError(
+            full_load, "max_torque_nm must exceed motoring_torque_nm at every speed", channel="max_torque_nm"
+        )
     if fl["speed_rpm"].duplicated().any() or len(fl) < 2:
         raise InputError(full_load, "speed_rpm must hold at least 2 distinct speeds", channel="speed_rpm")
     fm = read_numeric_csv(fuel_map, ("speed_rpm", "torque_nm", "fuel_g_per_s"))
@@ -131,9 +148,14 @@ def read_engine_tables(fuel_map: str | Path, full_load: str | Path) -> EngineTab
     grid = _full_grid(fm, Path(fuel_map), "speed_rpm", "torque_nm", "fuel_g_per_s", "fuel map")
     if len(grid.index) < 2 or len(grid.columns) < 2:
         raise InputError(fuel_map, "the fuel map must be a full grid of at least 2 speeds x 2 torques")
-    return EngineTables(fl["speed_rpm"].tolist(), fl["max_torque_nm"].tolist(), fl["motoring_torque_nm"].tolist(),
-                        grid.index.astype(float).tolist(), grid.columns.astype(float).tolist(),
-                        grid.to_numpy(float).tolist())
+    return EngineTables(
+        fl["speed_rpm"].tolist(),
+        fl["max_torque_nm"].tolist(),
+        fl["motoring_torque_nm"].tolist(),
+        grid.index.astype(float).tolist(),
+        grid.columns.astype(float).tolist(),
+        grid.to_numpy(float).tolist(),
+    )
 
 
 def read_throttle_map(path: str | Path) -> tuple[list[float], list[float], list[list[float]]]:
@@ -145,8 +167,12 @@ def read_throttle_map(path: str | Path) -> tuple[list[float], list[float], list[
     bad = (df["throttle_pct"] < 0.0) | (df["throttle_pct"] > 100.0)
     if bad.any():
         row = int(np.flatnonzero(bad.to_numpy())[0])
-        raise InputError(path, f"throttle_pct {df['throttle_pct'].iloc[row]:g} is outside 0..100 %", row=row + 1,
-                         channel="throttle_pct")
+        raise InputError(
+            path,
+            f"throttle_pct {df['throttle_pct'].iloc[row]:g} is outside 0..100 %",
+            row=row + 1,
+            channel="throttle_pct",
+        )
     grid = _full_grid(df, path, "speed_rpm", "throttle_pct", "torque_nm", "throttle map")
     if len(grid.index) < 2 or len(grid.columns) < 2:
         raise InputError(path, "the throttle map must be a full grid of at least 2 speeds x 2 throttles")
@@ -154,6 +180,10 @@ def read_throttle_map(path: str | Path) -> tuple[list[float], list[float], list[
     falling = np.diff(z, axis=1) < 0
     if falling.any():
         i = int(np.flatnonzero(falling.any(axis=1))[0])
-        raise InputError(path, f"torque_nm falls as the throttle opens at speed_rpm {grid.index[i]:g}: the map "
-                               "must not decrease in throttle_pct", channel="torque_nm")
+        raise InputError(
+            path,
+            f"torque_nm falls as the throttle opens at speed_rpm {grid.index[i]:g}: the map "
+            "must not decrease in throttle_pct",
+            channel="torque_nm",
+        )
     return grid.index.astype(float).tolist(), grid.columns.astype(float).tolist(), z.tolist()

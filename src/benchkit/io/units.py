@@ -22,15 +22,35 @@ CONTRACT_UNIT_WORDS = {"s": "s", "rpm": "r/min", "nm": "N·m", "c": "°C"}
 
 #: rig spellings -> pint spelling (looked up after stripping spaces at the ends)
 RIG_SPELLINGS = {
-    "rpm": "revolution / minute", "r/min": "revolution / minute", "rev/min": "revolution / minute",
-    "U/min": "revolution / minute", "u/min": "revolution / minute", "1/min": "revolution / minute",
-    "min^-1": "revolution / minute", "min-1": "revolution / minute", "1/s": "revolution / second",
-    "U/s": "revolution / second", "r/s": "revolution / second", "rps": "revolution / second",
-    "Nm": "newton * meter", "N.m": "newton * meter", "N·m": "newton * meter", "N*m": "newton * meter",
-    "N m": "newton * meter", "kNm": "kilonewton * meter", "lbft": "force_pound * foot",
-    "lb-ft": "force_pound * foot", "ft-lb": "force_pound * foot",
-    "°C": "degC", "degC": "degC", "deg C": "degC", "Cel": "degC", "C": "degC",
-    "°F": "degF", "degF": "degF", "K": "kelvin",
+    "rpm": "revolution / minute",
+    "r/min": "revolution / minute",
+    "rev/min": "revolution / minute",
+    "U/min": "revolution / minute",
+    "u/min": "revolution / minute",
+    "1/min": "revolution / minute",
+    "min^-1": "revolution / minute",
+    "min-1": "revolution / minute",
+    "1/s": "revolution / second",
+    "U/s": "revolution / second",
+    "r/s": "revolution / second",
+    "rps": "revolution / second",
+    "Nm": "newton * meter",
+    "N.m": "newton * meter",
+    "N·m": "newton * meter",
+    "N*m": "newton * meter",
+    "N m": "newton * meter",
+    "kNm": "kilonewton * meter",
+    "lbft": "force_pound * foot",
+    "lb-ft": "force_pound * foot",
+    "ft-lb": "force_pound * foot",
+    "°C": "degC",
+    "degC": "degC",
+    "deg C": "degC",
+    "Cel": "degC",
+    "C": "degC",
+    "°F": "degF",
+    "degF": "degF",
+    "K": "kelvin",
 }
 
 
@@ -100,8 +120,10 @@ def _pint_conversion(unit: str, contract_channel: str) -> tuple[float, float]:
         except Exception:  # pragma: no cover - the unit parsed above
             raise UnitProblem(f"unit '{unit}' is not a known unit") from None
     if q.dimensionality != ureg.Quantity(1.0, target).dimensionality:
-        raise UnitProblem(f"unit '{unit}' is not a unit of {_quantity(suffix)}; "
-                          f"{contract_channel} is in {CONTRACT_UNIT_WORDS[suffix]}")
+        raise UnitProblem(
+            f"unit '{unit}' is not a unit of {_quantity(suffix)}; "
+            f"{contract_channel} is in {CONTRACT_UNIT_WORDS[suffix]}"
+        )
     zero = float(ureg.Quantity(0.0, spelled).to(target).magnitude)
     one = float(ureg.Quantity(1.0, spelled).to(target).magnitude)
     scale = one - zero

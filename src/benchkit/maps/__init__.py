@@ -15,5 +15,14 @@ from benchkit.maps.artefact import MapArtefact, load_lookup, maps_dir, read_arte
 from benchkit.maps.build import MapSet, build_maps
 from benchkit.maps.lookup import LOOKUP_METHODS, MapLookup, get_lookup
 
-__all__ = ["LOOKUP_METHODS", "MapArtefact", "MapLookup", "MapSet", "build_maps", "get_lookup",
-           "load_lookup", "maps_dir", "read_artefact"]
+__all__ = [
+    "LOOKUP_METHODS",
+    "MapArtefact",
+    "MapLookup",
+    "MapSet",
+    "build_maps",
+    "get_lookup",
+    "load_lookup",
+    "maps_dir",
+    "read_artefact",
+]

@@ -92,12 +92,19 @@ def map_table(maps: MapSet) -> pd.DataFrame:
     """The long map table (:data:`MAP_COLUMNS`), sorted by speed, ratio, torque."""
     s, r, t = np.meshgrid(maps.speeds_rpm, maps.ratios, maps.torques_nm, indexing="ij")
     cols = {
-        "input_speed_band_rpm": s, "ratio": r, "input_torque_nm": t,
-        "torque_loss_nm": maps.loss_nm, "torque_loss_lower_nm": maps.loss_lower_nm,
-        "torque_loss_upper_nm": maps.loss_upper_nm, "torque_loss_u95_nm": maps.loss_u95_nm,
-        "efficiency": maps.efficiency, "efficiency_lower": maps.efficiency_lower,
-        "efficiency_upper": maps.efficiency_upper, "efficiency_u95": maps.efficiency_u95,
-        "efficiency_measured": maps.efficiency_measured, "n_repeats": maps.n_repeats,
+        "input_speed_band_rpm": s,
+        "ratio": r,
+        "input_torque_nm": t,
+        "torque_loss_nm": maps.loss_nm,
+        "torque_loss_lower_nm": maps.loss_lower_nm,
+        "torque_loss_upper_nm": maps.loss_upper_nm,
+        "torque_loss_u95_nm": maps.loss_u95_nm,
+        "efficiency": maps.efficiency,
+        "efficiency_lower": maps.efficiency_lower,
+        "efficiency_upper": maps.efficiency_upper,
+        "efficiency_u95": maps.efficiency_u95,
+        "efficiency_measured": maps.efficiency_measured,
+        "n_repeats": maps.n_repeats,
     }
     df = pd.DataFrame({k: np.asarray(v).ravel() for k, v in cols.items()})
     df["n_repeats"] = df["n_repeats"].astype("int64")
@@ -119,11 +126,19 @@ def maps_from_table(df: pd.DataFrame, campaign: str, source: str = "map table") 
     def g(col: str, dtype: type = float) -> np.ndarray:
         return df[col].to_numpy(dtype=dtype).reshape(shape)
 
-    return MapSet(campaign=campaign, speeds_rpm=axes[0], ratios=axes[1], torques_nm=axes[2],
-                  loss_nm=g("torque_loss_nm"), loss_lower_nm=g("torque_loss_lower_nm"),
-                  loss_upper_nm=g("torque_loss_upper_nm"), loss_u95_nm=g("torque_loss_u95_nm"),
-                  efficiency_measured=g("efficiency_measured"), n_repeats=g("n_repeats", np.int64),
-                  flags=df["flags"].fillna("").astype(str).to_numpy(dtype=object).reshape(shape))
+    return MapSet(
+        campaign=campaign,
+        speeds_rpm=axes[0],
+        ratios=axes[1],
+        torques_nm=axes[2],
+        loss_nm=g("torque_loss_nm"),
+        loss_lower_nm=g("torque_loss_lower_nm"),
+        loss_upper_nm=g("torque_loss_upper_nm"),
+        loss_u95_nm=g("torque_loss_u95_nm"),
+        efficiency_measured=g("efficiency_measured"),
+        n_repeats=g("n_repeats", np.int64),
+        flags=df["flags"].fillna("").astype(str).to_numpy(dtype=object).reshape(shape),
+    )
 
 
 def tables_sha256(maps: MapSet) -> str:
@@ -157,9 +172,11 @@ def list_versions(directory: str | Path) -> list[str]:
     d = Path(directory)
     if not d.is_dir():
         return []
-    found = [(int(m.group(1)), p.name) for p in d.iterdir()
-             if (m := _VERSION_RE.match(p.name)) and (p / MANIFEST_FILE).is_file()
-             and (p / TABLE_FILE).is_file()]
+    found = [
+        (int(m.group(1)), p.name)
+        for p in d.iterdir()
+        if (m := _VERSION_RE.match(p.name)) and (p / MANIFEST_FILE).is_file() and (p / TABLE_FILE).is_file()
+    ]
     return [name for _, name in sorted(found)]
 
 
@@ -197,9 +214,13 @@ def write_artefact(directory: str | Path, maps: MapSet, manifest: dict) -> Write
         tmp.mkdir()
         try:
             atomic_write_parquet(tmp / TABLE_FILE, table)
-            full = dict(manifest, version=version, content_sha256=digest,
-                        tables_sha256=tables_sha256(maps),
-                        created_utc=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+            full = dict(
+                manifest,
+                version=version,
+                content_sha256=digest,
+                tables_sha256=tables_sha256(maps),
+                created_utc=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            )
             atomic_write_json(tmp / MANIFEST_FILE, full)
             os.rename(tmp, d / version)  # atomic: the version appears complete or not at all
         except OSError as exc:
@@ -251,15 +272,15 @@ def read_artefact(directory: str | Path, version: str = "latest", *, verify: boo
         manifest = json.loads((folder / MANIFEST_FILE).read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise InputError(folder / MANIFEST_FILE, f"unreadable manifest ({exc})") from None
-    maps = maps_from_table(read_parquet(folder / TABLE_FILE), manifest.get("campaign", "unknown"),
-                           source=str(folder / TABLE_FILE))
+    maps = maps_from_table(
+        read_parquet(folder / TABLE_FILE), manifest.get("campaign", "unknown"), source=str(folder / TABLE_FILE)
+    )
     if verify and content_sha256(maps, manifest) != manifest.get("content_sha256"):
         raise InputError(folder, "content hash does not match the manifest (corrupt or edited)")
     return MapArtefact(path=folder, version=name, manifest=manifest, maps=maps)
 
 
-def load_lookup(directory: str | Path, method: str = "piecewise", *, version: str = "latest",
-                bound: str = "mean"):
+def load_lookup(directory: str | Path, method: str = "piecewise", *, version: str = "latest", bound: str = "mean"):
     """A :class:`~benchkit.maps.lookup.MapLookup` on a stored version (see :func:`read_artefact`).
 
     Parameters
@@ -285,11 +306,15 @@ def build_advice(processed: str | Path) -> str:
 
     root = Path(processed)
     if not root.is_dir():
-        return (f"{root} does not exist; reduce a campaign into it, then build its map: "
-                f"benchkit reduce <campaign folder> --out {root} && benchkit maps build {root}")
+        return (
+            f"{root} does not exist; reduce a campaign into it, then build its map: "
+            f"benchkit reduce <campaign folder> --out {root} && benchkit maps build {root}"
+        )
     if not find_campaigns(root):
-        return (f"no campaign has points in {root}; reduce a campaign into it, then build its map: "
-                f"benchkit reduce <campaign folder> --out {root} && benchkit maps build {root}")
+        return (
+            f"no campaign has points in {root}; reduce a campaign into it, then build its map: "
+            f"benchkit reduce <campaign folder> --out {root} && benchkit maps build {root}"
+        )
     return f"run `benchkit maps build {root}`"
 
 
@@ -303,14 +328,20 @@ def find_artefact(processed: str | Path, campaign: str | None = None, version: s
     if campaign is None:
         if len(with_maps) != 1:
             pts = find_campaigns(root)
-            what = (f"campaigns with a map: {', '.join(with_maps)}; pick one with --campaign"
-                    if with_maps else "no campaign has a map artefact; campaigns with points: "
-                    f"{', '.join(pts) or 'none'} ({build_advice(root)})")
+            what = (
+                f"campaigns with a map: {', '.join(with_maps)}; pick one with --campaign"
+                if with_maps
+                else "no campaign has a map artefact; campaigns with points: "
+                f"{', '.join(pts) or 'none'} ({build_advice(root)})"
+            )
             raise InputError(root, what)
         campaign = with_maps[0]
     elif campaign not in with_maps:
-        raise InputError(maps_dir(root, campaign), "no map artefact for this campaign; campaigns "
-                         f"with one: {', '.join(with_maps) or 'none'} ({build_advice(root)})")
+        raise InputError(
+            maps_dir(root, campaign),
+            "no map artefact for this campaign; campaigns "
+            f"with one: {', '.join(with_maps) or 'none'} ({build_advice(root)})",
+        )
     return read_artefact(maps_dir(root, campaign), version)
 
 
@@ -326,8 +357,9 @@ def find_default_artefact(processed: str | Path, campaign: str | None = None, ve
     return find_artefact(processed, campaign, version)
 
 
-def load_lookups(processed: str | Path, campaign: str | None = None, version: str = "latest",
-                 method: str = "piecewise") -> tuple["MapArtefact", dict]:
+def load_lookups(
+    processed: str | Path, campaign: str | None = None, version: str = "latest", method: str = "piecewise"
+) -> tuple["MapArtefact", dict]:
     """The artefact and its mean, lower- and upper-bound lookups (``{"mean": MapLookup, ...}``).
 
     Without ``campaign``: :data:`DEFAULT_CAMPAIGN` when it has a map, else the only campaign with one.

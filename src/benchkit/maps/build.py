@@ -32,9 +32,17 @@ TORQUE_AXES = ("cvt_input", "set")
 
 #: Points-table columns the maps stage reads (a subset of ``reduce.schema.POINT_COLUMNS``).
 REQUIRED_POINT_COLUMNS = (
-    "ratio_nominal", "input_speed_set_rpm", "input_torque_set_nm", "cvt_input_torque_nm",
-    "torque_loss_nm", "torque_loss_lower_nm", "torque_loss_upper_nm", "torque_loss_u95_nm",
-    "efficiency", "n_repeats", "flags",
+    "ratio_nominal",
+    "input_speed_set_rpm",
+    "input_torque_set_nm",
+    "cvt_input_torque_nm",
+    "torque_loss_nm",
+    "torque_loss_lower_nm",
+    "torque_loss_upper_nm",
+    "torque_loss_u95_nm",
+    "efficiency",
+    "n_repeats",
+    "flags",
 )
 
 #: Cell flags the maps stage adds to the points' own flags.
@@ -110,9 +118,14 @@ class MapSet:
             raise ValueError(f"torque scale must be > 0, got {k:g}")
         from dataclasses import replace
 
-        return replace(self, torques_nm=self.torques_nm * k, loss_nm=self.loss_nm * k,
-                       loss_lower_nm=self.loss_lower_nm * k, loss_upper_nm=self.loss_upper_nm * k,
-                       loss_u95_nm=self.loss_u95_nm * k)
+        return replace(
+            self,
+            torques_nm=self.torques_nm * k,
+            loss_nm=self.loss_nm * k,
+            loss_lower_nm=self.loss_lower_nm * k,
+            loss_upper_nm=self.loss_upper_nm * k,
+            loss_u95_nm=self.loss_u95_nm * k,
+        )
 
     @property
     def band_edges_rpm(self) -> np.ndarray:
@@ -169,8 +182,13 @@ def _fmt(values: np.ndarray) -> str:
     return ", ".join(f"{v:g}" for v in values)
 
 
-def build_maps(points: pd.DataFrame, *, campaign: str | None = None,
-               settings: BuildSettings = BuildSettings(), source: str = "points table") -> MapSet:
+def build_maps(
+    points: pd.DataFrame,
+    *,
+    campaign: str | None = None,
+    settings: BuildSettings = BuildSettings(),
+    source: str = "points table",
+) -> MapSet:
     """Build the per-band grids from a reduced points table.
 
     Parameters
@@ -203,8 +221,9 @@ def build_maps(points: pd.DataFrame, *, campaign: str | None = None,
         raise InputError(source, "set input torques must be > 0 N·m", channel="input_torque_set_nm")
     dup = pd.DataFrame(coords).duplicated()
     if dup.any():
-        raise InputError(source, "two points share one (speed, ratio, torque) grid cell",
-                         row=int(np.argmax(dup.to_numpy())) + 1)
+        raise InputError(
+            source, "two points share one (speed, ratio, torque) grid cell", row=int(np.argmax(dup.to_numpy())) + 1
+        )
     axes = [np.unique(coords[:, k]) for k in range(3)]
     shape = tuple(len(a) for a in axes)
     idx = tuple(np.searchsorted(a, coords[:, k]) for k, a in enumerate(axes))
@@ -214,8 +233,9 @@ def build_maps(points: pd.DataFrame, *, campaign: str | None = None,
         out[idx] = points[col].to_numpy(dtype=float, na_value=np.nan)
         return out
 
-    loss, lower, upper, u95 = (grid(c) for c in ("torque_loss_nm", "torque_loss_lower_nm",
-                                                  "torque_loss_upper_nm", "torque_loss_u95_nm"))
+    loss, lower, upper, u95 = (
+        grid(c) for c in ("torque_loss_nm", "torque_loss_lower_nm", "torque_loss_upper_nm", "torque_loss_u95_nm")
+    )
     eff_pt = grid("efficiency")
     # a point enters its cell only when plausible (docs/reduction.md): finite loss, 0 < eta <= 1
     present = np.zeros(shape, dtype=bool)
@@ -233,7 +253,9 @@ def build_maps(points: pd.DataFrame, *, campaign: str | None = None,
     flags = np.full(shape, "", dtype=object)
     flags[idx] = points["flags"].fillna("").astype(str).to_numpy()
     if not valid.any():
-        raise InputError(source, "no point has a torque loss value that is plausible (finite, with efficiency in (0, 1])")
+        raise InputError(
+            source, "no point has a torque loss value that is plausible (finite, with efficiency in (0, 1])"
+        )
     torques = axes[2]
     if settings.torque_axis == "cvt_input":
         t_in = np.where(valid, grid("cvt_input_torque_nm"), np.nan)
@@ -242,12 +264,26 @@ def build_maps(points: pd.DataFrame, *, campaign: str | None = None,
     loss, lower, upper, u95 = _fill_holes([loss, lower, upper, u95], valid, axes)
     neg = loss < 0
     loss, lower, upper = (np.maximum(a, 0.0) for a in (loss, lower, upper))
-    added = {"filled": ~valid, "implausible_point": implausible, "clamped_nonnegative": neg,
-             "efficiency_nonpositive": loss >= torques[None, None, :]}
+    added = {
+        "filled": ~valid,
+        "implausible_point": implausible,
+        "clamped_nonnegative": neg,
+        "efficiency_nonpositive": loss >= torques[None, None, :],
+    }
     flags = _merge_flags(flags, added)
-    return MapSet(campaign=campaign, speeds_rpm=axes[0], ratios=axes[1], torques_nm=torques,
-                  loss_nm=loss, loss_lower_nm=lower, loss_upper_nm=upper, loss_u95_nm=u95,
-                  efficiency_measured=eff, n_repeats=n_rep, flags=flags)
+    return MapSet(
+        campaign=campaign,
+        speeds_rpm=axes[0],
+        ratios=axes[1],
+        torques_nm=torques,
+        loss_nm=loss,
+        loss_lower_nm=lower,
+        loss_upper_nm=upper,
+        loss_u95_nm=u95,
+        efficiency_measured=eff,
+        n_repeats=n_rep,
+        flags=flags,
+    )
 
 
 def interp_extrap(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:

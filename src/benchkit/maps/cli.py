@@ -73,18 +73,35 @@ def _table(row_label: str, rows: np.ndarray, torques: np.ndarray, eta: np.ndarra
 def _grid_json(maps, sel) -> dict:
     def g(a):
         return np.round(np.asarray(a)[sel], 6).tolist()
+
     return {
-        "efficiency": {"mean": g(maps.efficiency), "lower": g(maps.efficiency_lower),
-                       "upper": g(maps.efficiency_upper), "u95": g(maps.efficiency_u95)},
-        "torque_loss_nm": {"mean": g(maps.loss_nm), "lower": g(maps.loss_lower_nm),
-                           "upper": g(maps.loss_upper_nm), "u95": g(maps.loss_u95_nm)},
+        "efficiency": {
+            "mean": g(maps.efficiency),
+            "lower": g(maps.efficiency_lower),
+            "upper": g(maps.efficiency_upper),
+            "u95": g(maps.efficiency_u95),
+        },
+        "torque_loss_nm": {
+            "mean": g(maps.loss_nm),
+            "lower": g(maps.loss_lower_nm),
+            "upper": g(maps.loss_upper_nm),
+            "u95": g(maps.loss_u95_nm),
+        },
         "n_repeats": np.asarray(maps.n_repeats)[sel].tolist(),
         "flags": np.asarray(maps.flags)[sel].tolist(),
     }
 
 
-def show(speed: float, ratio: Optional[float], campaign: Optional[str], version: str,
-         processed: Path, as_json: bool, plots_dir: Optional[Path], plots: bool) -> None:
+def show(
+    speed: float,
+    ratio: Optional[float],
+    campaign: Optional[str],
+    version: str,
+    processed: Path,
+    as_json: bool,
+    plots_dir: Optional[Path],
+    plots: bool,
+) -> None:
     """The ``show`` command body (also run by ``benchkit maps --speed N``)."""
     from benchkit.maps.summary import band_summary
 
@@ -94,8 +111,7 @@ def show(speed: float, ratio: Optional[float], campaign: Optional[str], version:
         s = maps.band_index(speed)
         r6 = maps.nearest_ratio_index(FIG6_RATIO if ratio is None else ratio)
         if ratio is not None and abs(maps.ratios[r6] - ratio) > RATIO_MATCH_TOL:
-            raise ValueError(f"no ratio {ratio:g} in the grid; ratios: "
-                             + ", ".join(f"{x:g}" for x in maps.ratios))
+            raise ValueError(f"no ratio {ratio:g} in the grid; ratios: " + ", ".join(f"{x:g}" for x in maps.ratios))
         r4 = r6 if ratio is not None else maps.nearest_ratio_index(FIG4_RATIO)
         summ = band_summary(maps, speed)
         written: list[str] = []
@@ -103,8 +119,7 @@ def show(speed: float, ratio: Optional[float], campaign: Optional[str], version:
             from benchkit.maps.plots import write_figures
 
             out = plots_dir or art.path.parent / "plots" / art.version
-            written = [str(p) for p in write_figures(maps, out, band_index=s, loss_ratio_index=r4,
-                                                     eta_ratio_index=r6)]
+            written = [str(p) for p in write_figures(maps, out, band_index=s, loss_ratio_index=r4, eta_ratio_index=r6)]
     except (InputError, ValueError, OSError) as exc:
         _fail(exc)
     sel: tuple
@@ -113,34 +128,54 @@ def show(speed: float, ratio: Optional[float], campaign: Optional[str], version:
     else:  # Figure 6 view: speed x torque at the ratio
         view, rows, sel = "speed_torque", maps.speeds_rpm, np.s_[:, r6, :]
     _err(f"campaign {maps.campaign}, map {art.version} ({art.manifest['content_sha256'][:12]})")
-    measured = ("none measured" if summ.measured_efficiency_min is None or summ.measured_efficiency_max is None else
-                f"{100 * summ.measured_efficiency_min:.1f} .. {100 * summ.measured_efficiency_max:.1f} %")
-    _err(f"band {summ.speed_band_rpm:g} r/min: efficiency {100 * summ.efficiency_min:.1f} .. "
-         f"{100 * summ.efficiency_max:.1f} % (points at their measured T_H,in: {measured}; "
-         f"paper: 62 .. 92 % at 2000 r/min); best at ratio {summ.best_ratio:g}, "
-         f"{summ.best_torque_nm:g} N·m")
-    _err("best ratio at each torque [N·m]: " + ", ".join(
-        f"{t}: {r:g}" for t, r in summ.best_ratio_by_torque.items())
-        + " (paper: highest for ratios 0.7..1.05 and 120..200 N·m)")
-    _err(f"arithmetic mean efficiency over ratios: {100 * summ.mean_efficiency_over_ratios:.2f} % "
-         f"in this band, {100 * summ.mean_efficiency_all_bands:.2f} % over all bands "
-         f"(paper: 87.71 %)")
+    measured = (
+        "none measured"
+        if summ.measured_efficiency_min is None or summ.measured_efficiency_max is None
+        else f"{100 * summ.measured_efficiency_min:.1f} .. {100 * summ.measured_efficiency_max:.1f} %"
+    )
+    _err(
+        f"band {summ.speed_band_rpm:g} r/min: efficiency {100 * summ.efficiency_min:.1f} .. "
+        f"{100 * summ.efficiency_max:.1f} % (points at their measured T_H,in: {measured}; "
+        f"paper: 62 .. 92 % at 2000 r/min); best at ratio {summ.best_ratio:g}, "
+        f"{summ.best_torque_nm:g} N·m"
+    )
+    _err(
+        "best ratio at each torque [N·m]: "
+        + ", ".join(f"{t}: {r:g}" for t, r in summ.best_ratio_by_torque.items())
+        + " (paper: highest for ratios 0.7..1.05 and 120..200 N·m)"
+    )
+    _err(
+        f"arithmetic mean efficiency over ratios: {100 * summ.mean_efficiency_over_ratios:.2f} % "
+        f"in this band, {100 * summ.mean_efficiency_all_bands:.2f} % over all bands "
+        f"(paper: 87.71 %)"
+    )
     for p in written:
         _err(f"wrote {p}")
     if as_json:
-        obj = {"campaign": maps.campaign, "version": art.version, "path": str(art.path),
-               "content_sha256": art.manifest["content_sha256"], "view": view,
-               "speed_band_rpm": float(maps.speeds_rpm[s]),
-               "ratio": None if ratio is None else float(maps.ratios[r6]),
-               "axes": {"rows": ("ratio" if ratio is None else "input_speed_rpm"),
-                        "row_values": rows.tolist(), "input_torque_nm": maps.torques_nm.tolist()},
-               **_grid_json(maps, sel), "summary": summ.to_dict(), "plots": written}
+        obj = {
+            "campaign": maps.campaign,
+            "version": art.version,
+            "path": str(art.path),
+            "content_sha256": art.manifest["content_sha256"],
+            "view": view,
+            "speed_band_rpm": float(maps.speeds_rpm[s]),
+            "ratio": None if ratio is None else float(maps.ratios[r6]),
+            "axes": {
+                "rows": ("ratio" if ratio is None else "input_speed_rpm"),
+                "row_values": rows.tolist(),
+                "input_torque_nm": maps.torques_nm.tolist(),
+            },
+            **_grid_json(maps, sel),
+            "summary": summ.to_dict(),
+            "plots": written,
+        }
         _emit_json(obj)
     else:
         label = "ratio" if ratio is None else "n_p [r/min]"
-        title = (f"{maps.speeds_rpm[s]:g} r/min" if ratio is None else f"ratio {maps.ratios[r6]:g}")
-        _result(f"{maps.campaign} {art.version}, {title}: " + _table(label, rows, maps.torques_nm,
-                                                                         maps.efficiency[sel]))
+        title = f"{maps.speeds_rpm[s]:g} r/min" if ratio is None else f"ratio {maps.ratios[r6]:g}"
+        _result(
+            f"{maps.campaign} {art.version}, {title}: " + _table(label, rows, maps.torques_nm, maps.efficiency[sel])
+        )
 
 
 def register(app: typer.Typer) -> None:
@@ -191,7 +226,9 @@ def build_cmd(
     processed_root: Path = typer.Argument(..., help="Processed root with <campaign>/points.parquet."),
     campaign: Optional[str] = typer.Option(None, "--campaign", help="Only this campaign."),
     raw: Optional[Path] = typer.Option(None, "--raw", help="Raw root: record a hash of <raw>/<campaign>/."),
-    torque_axis: TorqueAxis = typer.Option("cvt_input", "--torque-axis", help="Measured CVT input torque or the set point."),
+    torque_axis: TorqueAxis = typer.Option(
+        "cvt_input", "--torque-axis", help="Measured CVT input torque or the set point."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
 ) -> None:
     """Build a map artefact version for every campaign (skipped when unchanged)."""
@@ -214,11 +251,15 @@ def build_cmd(
             continue
         done.append(res.to_dict())
         if res.written:
-            _err(f"campaign {name}: wrote {res.path} ({res.n_cells} cells, {res.n_filled} filled, "
-                 f"content {res.content_sha256[:12]})")
+            _err(
+                f"campaign {name}: wrote {res.path} ({res.n_cells} cells, {res.n_filled} filled, "
+                f"content {res.content_sha256[:12]})"
+            )
         else:
-            _err(f"campaign {name}: unchanged, latest {res.version} has the same content hash "
-                 f"{res.content_sha256[:12]}; nothing written")
+            _err(
+                f"campaign {name}: unchanged, latest {res.version} has the same content hash "
+                f"{res.content_sha256[:12]}; nothing written"
+            )
     if as_json:
         _emit_json({"campaigns": done, "failed": failed})
     if failed:
@@ -227,7 +268,9 @@ def build_cmd(
 
 def export_cmd(
     out: Path = typer.Option(..., "--out", help="Folder to write into."),
-    fmt: ExportFormat = typer.Option("vtlm", "--format", help="vtlm (one file per ratio), csv, or xlsx (one sheet per band)."),
+    fmt: ExportFormat = typer.Option(
+        "vtlm", "--format", help="vtlm (one file per ratio), csv, or xlsx (one sheet per band)."
+    ),
     method: LookupMethod = typer.Option("piecewise", "--method", help="Lookup method for the vtlm rows."),
     bound: Bound = typer.Option("mean", "--bound", help="Torque-loss bound (vtlm)."),
     campaign: Optional[str] = _Campaign,
@@ -241,13 +284,23 @@ def export_cmd(
     try:
         art = find_artefact(processed, campaign, version)
         if fmt == "vtlm":
-            paths = export_vtlm(art.maps, out, method=method.value, bound=bound.value,
-                                comment=f"artefact {art.version} content {art.manifest['content_sha256']}")
+            paths = export_vtlm(
+                art.maps,
+                out,
+                method=method.value,
+                bound=bound.value,
+                comment=f"artefact {art.version} content {art.manifest['content_sha256']}",
+            )
         elif fmt == "csv":
             paths = [export_csv(art.maps, out / f"{art.maps.campaign}_{art.version}.csv")]
         elif fmt == "xlsx":
-            paths = [export_xlsx(art.maps, out / f"{art.maps.campaign}_{art.version}.xlsx",
-                                 about=f"{art.version}, content {art.manifest['content_sha256']}")]
+            paths = [
+                export_xlsx(
+                    art.maps,
+                    out / f"{art.maps.campaign}_{art.version}.xlsx",
+                    about=f"{art.version}, content {art.manifest['content_sha256']}",
+                )
+            ]
         else:
             raise ValueError(f"unknown format {fmt!r}; formats: vtlm, csv, xlsx")
     except (InputError, ValueError, OSError) as exc:
@@ -255,5 +308,4 @@ def export_cmd(
     for p in paths:
         _err(f"wrote {p}")
     if as_json:
-        _emit_json({"campaign": art.maps.campaign, "version": art.version,
-                    "files": [str(p) for p in paths]})
+        _emit_json({"campaign": art.maps.campaign, "version": art.version, "files": [str(p) for p in paths]})

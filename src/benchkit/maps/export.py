@@ -29,8 +29,16 @@ def vtlm_torques(maps: MapSet) -> np.ndarray:
     return np.concatenate([-t[::-1], [0.0], t])
 
 
-def vtlm_text(maps: MapSet, ratio: float, *, method: str = "piecewise", bound: str = "mean",
-              speeds_rpm=None, torques_nm=None, comment: str = "") -> str:
+def vtlm_text(
+    maps: MapSet,
+    ratio: float,
+    *,
+    method: str = "piecewise",
+    bound: str = "mean",
+    speeds_rpm=None,
+    torques_nm=None,
+    comment: str = "",
+) -> str:
     """The ``.vtlm`` text of the map at one ratio.
 
     Parameters
@@ -51,8 +59,7 @@ def vtlm_text(maps: MapSet, ratio: float, *, method: str = "piecewise", bound: s
     t = np.asarray(vtlm_torques(maps) if torques_nm is None else torques_nm, dtype=float)
     nn, tt = np.meshgrid(n, t, indexing="ij")
     loss = look.torque_loss_nm(ratio, nn, tt)
-    lines = [VTLM_HEADER,
-             f"# benchkit map, campaign {maps.campaign}, ratio {ratio:g}, method {method}, {bound} loss"]
+    lines = [VTLM_HEADER, f"# benchkit map, campaign {maps.campaign}, ratio {ratio:g}, method {method}, {bound} loss"]
     lines += [f"# {c}" for c in comment.splitlines() if c]
     lines += [f"{a:g},{b:g},{c:.4f}" for a, b, c in zip(nn.ravel(), tt.ravel(), loss.ravel())]
     return "\n".join(lines) + "\n"
@@ -64,8 +71,10 @@ def export_vtlm(maps: MapSet, out_dir: str | Path, **kwargs) -> list[Path]:
     Keyword arguments go to :func:`vtlm_text`. Returns the written paths.
     """
     out = Path(out_dir)
-    return [atomic_write_text(out / f"{maps.campaign}_r{r:.3f}.vtlm", vtlm_text(maps, float(r), **kwargs))
-            for r in maps.ratios]
+    return [
+        atomic_write_text(out / f"{maps.campaign}_r{r:.3f}.vtlm", vtlm_text(maps, float(r), **kwargs))
+        for r in maps.ratios
+    ]
 
 
 def export_csv(maps: MapSet, path: str | Path) -> Path:
@@ -75,11 +84,16 @@ def export_csv(maps: MapSet, path: str | Path) -> Path:
 
 #: columns of each band's sheet in the Excel export: (header with unit, MapSet attribute)
 XLSX_COLUMNS = (
-    ("ratio [-]", None), ("input torque T_H,in [N·m]", None),
-    ("torque loss mean [N·m]", "loss_nm"), ("torque loss lower [N·m]", "loss_lower_nm"),
+    ("ratio [-]", None),
+    ("input torque T_H,in [N·m]", None),
+    ("torque loss mean [N·m]", "loss_nm"),
+    ("torque loss lower [N·m]", "loss_lower_nm"),
     ("torque loss upper [N·m]", "loss_upper_nm"),
-    ("efficiency mean [-]", "efficiency"), ("efficiency lower [-]", "efficiency_lower"),
-    ("efficiency upper [-]", "efficiency_upper"), ("repeats [-]", "n_repeats"), ("flags", "flags"),
+    ("efficiency mean [-]", "efficiency"),
+    ("efficiency lower [-]", "efficiency_lower"),
+    ("efficiency upper [-]", "efficiency_upper"),
+    ("repeats [-]", "n_repeats"),
+    ("flags", "flags"),
 )
 
 
@@ -115,10 +129,15 @@ def xlsx_bytes(maps: MapSet, about: str = "") -> bytes:
                 ws.append([float(ratio), float(torque), *(_cell(a, c[r, t]) for a, c in zip(attrs, cols))])
         ws.freeze_panes = "A2"
     info = wb.create_sheet("about")
-    for line in (["campaign", maps.campaign], ["artefact", about],
-                 ["lower / upper", ("torque-loss bounds from the two output-equipment loss curves "
-                                    "(efficiency lower comes from loss upper)")],
-                 ["flags", "comma-separated map flags of the cell; empty when measured and clean"]):
+    for line in (
+        ["campaign", maps.campaign],
+        ["artefact", about],
+        [
+            "lower / upper",
+            ("torque-loss bounds from the two output-equipment loss curves (efficiency lower comes from loss upper)"),
+        ],
+        ["flags", "comma-separated map flags of the cell; empty when measured and clean"],
+    ):
         info.append(line)
     buf = io.BytesIO()
     wb.save(buf)

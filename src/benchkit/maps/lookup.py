@@ -43,8 +43,7 @@ from benchkit.maps.build import MapSet, band_edges_rpm
 EXTRAPOLATION_RULE = (
     "ratio outside the grid: clamped to the end ratio",
     "speed outside the band speeds: the end band (piecewise: Eq. 45 as printed)",
-    "torque above the grid: loss linear in torque, slope of the two highest grid torques "
-    "clamped to [0, L_N/T_N]",
+    "torque above the grid: loss linear in torque, slope of the two highest grid torques clamped to [0, L_N/T_N]",
     "0 <= torque < lowest grid torque T_1: loss L(T_1) T / T_1 (efficiency held at T_1)",
     "negative torque: loss mirrored, L(T) = L(|T|) >= 0 (VECTO convention)",
 )
@@ -85,12 +84,14 @@ LOOKUP_METHODS: dict[str, type[SpeedRule]] = {}
 
 def register_lookup(name: str) -> Callable[[type[SpeedRule]], type[SpeedRule]]:
     """Class decorator: register a :class:`SpeedRule` under ``name``."""
+
     def deco(cls: type[SpeedRule]) -> type[SpeedRule]:
         if name in LOOKUP_METHODS:
             raise ValueError(f"lookup method {name!r} is already registered")
         LOOKUP_METHODS[name] = cls
         cls.method_name = name
         return cls
+
     return deco
 
 
@@ -99,8 +100,7 @@ def get_lookup(name: str) -> type[SpeedRule]:
     try:
         return LOOKUP_METHODS[name]
     except KeyError:
-        raise ValueError(f"unknown lookup method {name!r}; registered: "
-                         f"{', '.join(sorted(LOOKUP_METHODS))}") from None
+        raise ValueError(f"unknown lookup method {name!r}; registered: {', '.join(sorted(LOOKUP_METHODS))}") from None
 
 
 @register_lookup("piecewise")
@@ -132,8 +132,9 @@ class Interpolated(SpeedRule):
 def _weights_array(rule: int, speeds: np.ndarray, edges: np.ndarray, speed_rpm) -> ArrayWeights:
     """:func:`benchkit.maps.rules.speed_weights` at every speed of ``speed_rpm`` (any shape)."""
     n = np.asarray(speed_rpm, dtype=float)
-    s0, s1, w = rules.speed_weights_many(rule, speeds, np.ascontiguousarray(edges, dtype=float),
-                                         np.ascontiguousarray(n.ravel()))
+    s0, s1, w = rules.speed_weights_many(
+        rule, speeds, np.ascontiguousarray(edges, dtype=float), np.ascontiguousarray(n.ravel())
+    )
     return s0.reshape(n.shape), s1.reshape(n.shape), w.reshape(n.shape)
 
 
@@ -197,19 +198,33 @@ class MapLookup:
         f = np.ascontiguousarray
         self.ratios, self.tq = f(self.ratios, dtype=float), f(tq, dtype=float)
         # one bound on the rules' bounds axis
-        self._tables4 = (f(loss[None], dtype=float), f(self.slope_hi[None], dtype=float), f(self.k_lo[None], dtype=float))
+        self._tables4 = (
+            f(loss[None], dtype=float),
+            f(self.slope_hi[None], dtype=float),
+            f(self.k_lo[None], dtype=float),
+        )
 
     def loss_tables(self) -> LossTables | None:
         """The lookup as :class:`LossTables`; None for a method without a ``kernel_code``."""
         # only a rule that declares its own code (a subclass may change scalar/array), and only
         # this class's lookup (a subclass may change torque_loss_nm)
-        if type(self.rule).__dict__.get("kernel_code") is None or type(self).torque_loss_nm is not MapLookup.torque_loss_nm:
+        if (
+            type(self.rule).__dict__.get("kernel_code") is None
+            or type(self).torque_loss_nm is not MapLookup.torque_loss_nm
+        ):
             return None
         f = np.ascontiguousarray
         assert self.rule.kernel_code is not None  # the rule's class declares its own code (checked above)
-        return LossTables(self.rule.kernel_code, f(self.rule.speeds, dtype=float), f(self.rule.edges, dtype=float),
-                          f(self.ratios, dtype=float), f(self.tq, dtype=float), f(self.loss, dtype=float),
-                          f(self.slope_hi, dtype=float), f(self.k_lo, dtype=float))
+        return LossTables(
+            self.rule.kernel_code,
+            f(self.rule.speeds, dtype=float),
+            f(self.rule.edges, dtype=float),
+            f(self.ratios, dtype=float),
+            f(self.tq, dtype=float),
+            f(self.loss, dtype=float),
+            f(self.slope_hi, dtype=float),
+            f(self.k_lo, dtype=float),
+        )
 
     # --- the rules: one numba source (benchkit.maps.rules), shared with the simulator ----------
     def _loss_scalar(self, ratio: float, speed_rpm: float, torque_nm: float) -> float:
@@ -217,13 +232,16 @@ class MapLookup:
             return math.nan
         s0, s1, w = self.rule.scalar(speed_rpm)
         L, shi, klo = self._tables4
-        return float(python(rules.loss_at_weights)(L, shi, klo, self.ratios, self.tq, 0, int(s0), int(s1), float(w),
-                                           float(ratio), float(torque_nm)))
+        return float(
+            python(rules.loss_at_weights)(
+                L, shi, klo, self.ratios, self.tq, 0, int(s0), int(s1), float(w), float(ratio), float(torque_nm)
+            )
+        )
 
     def _loss_array(self, ratio: np.ndarray, speed_rpm: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:
         ratio, speed_rpm, torque_nm = np.broadcast_arrays(
-            np.asarray(ratio, dtype=float), np.asarray(speed_rpm, dtype=float),
-            np.asarray(torque_nm, dtype=float))
+            np.asarray(ratio, dtype=float), np.asarray(speed_rpm, dtype=float), np.asarray(torque_nm, dtype=float)
+        )
         shape = ratio.shape
         n = np.ascontiguousarray(speed_rpm.ravel())
         s0, s1, w = self.rule.array(n)
@@ -231,8 +249,18 @@ class MapLookup:
         s1 = np.ascontiguousarray(np.broadcast_to(s1, n.shape), dtype=np.int64)
         w = np.where(np.isnan(n), np.nan, np.broadcast_to(np.asarray(w, dtype=float), n.shape))
         L, shi, klo = self._tables4
-        out = rules.loss_at_weights_many(L, shi, klo, self.ratios, self.tq, s0, s1, np.ascontiguousarray(w),
-                                         np.ascontiguousarray(ratio.ravel()), np.ascontiguousarray(torque_nm.ravel()))
+        out = rules.loss_at_weights_many(
+            L,
+            shi,
+            klo,
+            self.ratios,
+            self.tq,
+            s0,
+            s1,
+            np.ascontiguousarray(w),
+            np.ascontiguousarray(ratio.ravel()),
+            np.ascontiguousarray(torque_nm.ravel()),
+        )
         return out.reshape(shape)
 
     # --- public -------------------------------------------------------------------------

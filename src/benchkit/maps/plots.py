@@ -72,15 +72,13 @@ def _save(fig, path: str | Path) -> Path:
 def plot_torque_loss(maps: MapSet, ratio_index: int, path: str | Path) -> Path:
     """Figure 4: T_H,loss lower / mean / upper over input speed x input torque at one ratio."""
     r = maps.ratios[ratio_index]
-    arrays = [("lower bound", maps.loss_lower_nm), ("mean", maps.loss_nm),
-              ("upper bound", maps.loss_upper_nm)]
+    arrays = [("lower bound", maps.loss_lower_nm), ("mean", maps.loss_nm), ("upper bound", maps.loss_upper_nm)]
     z_all = np.stack([a[:, ratio_index, :] for _, a in arrays])
     levels = _levels(z_all, 20)
     filled = maps.filled[:, ratio_index, :]
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.6), sharey=True, constrained_layout=True)
     for ax, (label, a) in zip(axes, arrays):
-        cs = _panel(ax, maps.speeds_rpm, maps.torques_nm, a[:, ratio_index, :], levels, filled,
-                    "viridis", "%g")
+        cs = _panel(ax, maps.speeds_rpm, maps.torques_nm, a[:, ratio_index, :], levels, filled, "viridis", "%g")
         ax.set_title(f"{label}")
         ax.set_xlabel("input speed n_p [r/min]")
     axes[0].set_ylabel("input torque T_in [N·m]")
@@ -95,13 +93,17 @@ def plot_bound_width(maps: MapSet, ratio_index: int, path: str | Path) -> Path:
     r = maps.ratios[ratio_index]
     z = maps.loss_upper_nm[:, ratio_index, :] - maps.loss_lower_nm[:, ratio_index, :]
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
-    cs = _panel(ax, maps.speeds_rpm, maps.torques_nm, z, _levels(z, 12), maps.filled[:, ratio_index, :],
-                "magma_r", "%g")
+    cs = _panel(
+        ax, maps.speeds_rpm, maps.torques_nm, z, _levels(z, 12), maps.filled[:, ratio_index, :], "magma_r", "%g"
+    )
     fig.colorbar(cs, ax=ax, label="bound width: upper - lower T_H,loss [N·m]")
     ax.set_xlabel("input speed n_p [r/min]")
     ax.set_ylabel("input torque T_in [N·m]")
-    ax.set_title(f"Torque-loss bound width at ratio {r:g} (Fig. 4's ratio), campaign {maps.campaign}\n"
-                 f"max {np.nanmax(z):.3g} N·m, median {np.nanmedian(z):.3g} N·m", fontsize=10)
+    ax.set_title(
+        f"Torque-loss bound width at ratio {r:g} (Fig. 4's ratio), campaign {maps.campaign}\n"
+        f"max {np.nanmax(z):.3g} N·m, median {np.nanmedian(z):.3g} N·m",
+        fontsize=10,
+    )
     return _save(fig, path)
 
 
@@ -109,13 +111,13 @@ def plot_efficiency_ratio_torque(maps: MapSet, band_index: int, path: str | Path
     """Figure 5: efficiency [%] over ratio x input torque at one speed band."""
     z = 100 * maps.efficiency[band_index]
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
-    cs = _panel(ax, maps.ratios, maps.torques_nm, z, _levels(z, 20), maps.filled[band_index],
-                "RdYlGn", "%g")
+    cs = _panel(ax, maps.ratios, maps.torques_nm, z, _levels(z, 20), maps.filled[band_index], "RdYlGn", "%g")
     fig.colorbar(cs, ax=ax, label="CVT efficiency η [%]")
     ax.set_xlabel("CVT ratio i [-]")
     ax.set_ylabel("input torque T_in [N·m]")
-    ax.set_title(f"Efficiency at {maps.speeds_rpm[band_index]:g} r/min (cf. paper Fig. 5), "
-                 f"campaign {maps.campaign}", fontsize=10)
+    ax.set_title(
+        f"Efficiency at {maps.speeds_rpm[band_index]:g} r/min (cf. paper Fig. 5), campaign {maps.campaign}", fontsize=10
+    )
     return _save(fig, path)
 
 
@@ -123,18 +125,19 @@ def plot_efficiency_speed_torque(maps: MapSet, ratio_index: int, path: str | Pat
     """Figure 6: efficiency [%] over input speed x input torque at one ratio."""
     z = 100 * maps.efficiency[:, ratio_index, :]
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
-    cs = _panel(ax, maps.speeds_rpm, maps.torques_nm, z, _levels(z, 20),
-                maps.filled[:, ratio_index, :], "RdYlGn", "%g")
+    cs = _panel(ax, maps.speeds_rpm, maps.torques_nm, z, _levels(z, 20), maps.filled[:, ratio_index, :], "RdYlGn", "%g")
     fig.colorbar(cs, ax=ax, label="CVT efficiency η [%]")
     ax.set_xlabel("input speed n_p [r/min]")
     ax.set_ylabel("input torque T_in [N·m]")
-    ax.set_title(f"Efficiency at ratio {maps.ratios[ratio_index]:g} (cf. paper Fig. 6), "
-                 f"campaign {maps.campaign}", fontsize=10)
+    ax.set_title(
+        f"Efficiency at ratio {maps.ratios[ratio_index]:g} (cf. paper Fig. 6), campaign {maps.campaign}", fontsize=10
+    )
     return _save(fig, path)
 
 
-def write_figures(maps: MapSet, out_dir: str | Path, *, band_index: int, loss_ratio_index: int,
-                  eta_ratio_index: int, prefix: str = "") -> list[Path]:
+def write_figures(
+    maps: MapSet, out_dir: str | Path, *, band_index: int, loss_ratio_index: int, eta_ratio_index: int, prefix: str = ""
+) -> list[Path]:
     """Write Figure 4, the bound width at Figure 4's ratio, Figures 5 and 6 into ``out_dir``;
     returns the four paths in that order."""
     out = Path(out_dir)

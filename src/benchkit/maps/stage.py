@@ -44,8 +44,7 @@ class CampaignBuild:
         return asdict(self)
 
 
-def make_manifest(maps: MapSet, reduction: dict, settings: BuildSettings,
-                  raw_tree: str | None = None) -> dict:
+def make_manifest(maps: MapSet, reduction: dict, settings: BuildSettings, raw_tree: str | None = None) -> dict:
     """Manifest of a new version, less version, hashes and creation time."""
     inputs = {
         "raw_sha256": reduction["raw_sha256"],
@@ -81,8 +80,13 @@ def make_manifest(maps: MapSet, reduction: dict, settings: BuildSettings,
     }
 
 
-def build_campaign(processed_root: str | Path, campaign: str, *, raw_root: str | Path | None = None,
-                   settings: BuildSettings = BuildSettings()) -> CampaignBuild:
+def build_campaign(
+    processed_root: str | Path,
+    campaign: str,
+    *,
+    raw_root: str | Path | None = None,
+    settings: BuildSettings = BuildSettings(),
+) -> CampaignBuild:
     """Build and store one campaign's map from ``<processed_root>/<campaign>/``.
 
     ``raw_root`` (optional) adds a hash of ``<raw_root>/<campaign>/`` to the manifest.
@@ -92,27 +96,35 @@ def build_campaign(processed_root: str | Path, campaign: str, *, raw_root: str |
     try:
         settle(folder, REDUCTION_FILE)  # finish (or discard) an interrupted reduce commit first
     except OSError as exc:
-        raise InputError(folder, f"an interrupted reduction could not be completed ({exc.strerror}); run "
-                                 "`benchkit reduce` again") from None
+        raise InputError(
+            folder, f"an interrupted reduction could not be completed ({exc.strerror}); run `benchkit reduce` again"
+        ) from None
     reduction = read_reduction(folder / REDUCTION_FILE)
     for name, key in ((POINTS_FILE, "points_sha256"), ("runs.parquet", "runs_sha256")):
         expected, path = reduction.get(key), folder / name
         if expected and path.is_file() and hashlib.sha256(path.read_bytes()).hexdigest() != expected:
-            raise InputError(path, f"does not match the {key} of reduction.json: an interrupted or "
-                                   f"foreign reduction; run `benchkit reduce <campaign folder> --out {processed_root}` again")
-    maps = build_maps(read_points(points_path), campaign=campaign, settings=settings,
-                      source=str(points_path))
+            raise InputError(
+                path,
+                f"does not match the {key} of reduction.json: an interrupted or "
+                f"foreign reduction; run `benchkit reduce <campaign folder> --out {processed_root}` again",
+            )
+    maps = build_maps(read_points(points_path), campaign=campaign, settings=settings, source=str(points_path))
     raw_tree = None
     if raw_root is not None:
         raw_folder = Path(raw_root) / campaign
         if not raw_folder.is_dir():
             raise InputError(raw_folder, "no raw campaign folder of this name")
         raw_tree = raw_tree_sha256(raw_folder)
-    res = write_artefact(maps_dir(processed_root, campaign), maps,
-                         make_manifest(maps, reduction, settings, raw_tree))
-    return CampaignBuild(campaign=campaign, version=res.version, path=str(res.path),
-                         content_sha256=res.content_sha256, written=res.written,
-                         n_cells=int(maps.loss_nm.size), n_filled=int(maps.filled.sum()))
+    res = write_artefact(maps_dir(processed_root, campaign), maps, make_manifest(maps, reduction, settings, raw_tree))
+    return CampaignBuild(
+        campaign=campaign,
+        version=res.version,
+        path=str(res.path),
+        content_sha256=res.content_sha256,
+        written=res.written,
+        n_cells=int(maps.loss_nm.size),
+        n_filled=int(maps.filled.sum()),
+    )
 
 
 def select_campaigns(processed_root: str | Path, campaign: str | None = None) -> list[str]:
@@ -120,18 +132,23 @@ def select_campaigns(processed_root: str | Path, campaign: str | None = None) ->
     found = find_campaigns(processed_root)
     if campaign is not None:
         if campaign not in found:
-            raise InputError(Path(processed_root) / campaign,
-                             f"no {POINTS_FILE} for campaign {campaign!r}; campaigns with one: "
-                             f"{', '.join(found) or 'none'}")
+            raise InputError(
+                Path(processed_root) / campaign,
+                f"no {POINTS_FILE} for campaign {campaign!r}; campaigns with one: {', '.join(found) or 'none'}",
+            )
         return [campaign]
     if not found:
-        raise InputError(processed_root, f"no campaign folder with a {POINTS_FILE} here "
-                                         f"(run `benchkit reduce <campaign folder> --out {processed_root}` first)")
+        raise InputError(
+            processed_root,
+            f"no campaign folder with a {POINTS_FILE} here "
+            f"(run `benchkit reduce <campaign folder> --out {processed_root}` first)",
+        )
     return found
 
 
-def build_reduced(processed_root: str | Path, campaigns: list[str],
-                  settings: BuildSettings = BuildSettings()) -> list[dict]:
+def build_reduced(
+    processed_root: str | Path, campaigns: list[str], settings: BuildSettings = BuildSettings()
+) -> list[dict]:
     """Build the map of each just-reduced campaign, as ``benchkit maps build`` does (the same
     content-addressed versions: an unchanged reduction writes nothing new).
 

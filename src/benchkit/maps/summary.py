@@ -67,14 +67,14 @@ def band_summary(maps: MapSet, speed_rpm: float) -> BandSummary:
     by_ratio = eta.mean(axis=1)
     return BandSummary(
         speed_band_rpm=float(maps.speeds_rpm[s]),
-        efficiency_min=float(eta.min()), efficiency_max=float(eta.max()),
+        efficiency_min=float(eta.min()),
+        efficiency_max=float(eta.max()),
         measured_efficiency_min=float(measured.min()) if measured.size else None,
         measured_efficiency_max=float(measured.max()) if measured.size else None,
-        best_ratio=float(maps.ratios[k[0]]), best_torque_nm=float(maps.torques_nm[k[1]]),
-        best_ratio_by_torque={f"{t:g}": float(maps.ratios[i])
-                              for t, i in zip(maps.torques_nm, np.argmax(eta, axis=0))},
-        best_torque_by_ratio={f"{r:g}": float(maps.torques_nm[j])
-                              for r, j in zip(maps.ratios, np.argmax(eta, axis=1))},
+        best_ratio=float(maps.ratios[k[0]]),
+        best_torque_nm=float(maps.torques_nm[k[1]]),
+        best_ratio_by_torque={f"{t:g}": float(maps.ratios[i]) for t, i in zip(maps.torques_nm, np.argmax(eta, axis=0))},
+        best_torque_by_ratio={f"{r:g}": float(maps.torques_nm[j]) for r, j in zip(maps.ratios, np.argmax(eta, axis=1))},
         mean_efficiency_by_ratio={f"{r:g}": float(m) for r, m in zip(maps.ratios, by_ratio)},
         mean_efficiency_over_ratios=float(by_ratio.mean()),
         mean_efficiency_all_bands=float(maps.efficiency.mean(axis=2).mean()),

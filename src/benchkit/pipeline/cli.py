@@ -1,6 +1,5 @@
 """`benchkit pipeline`: the nightly run, with a lock and a scheduler-friendly exit status."""
 
-
 from __future__ import annotations
 
 from pathlib import Path
@@ -23,10 +22,15 @@ def pipeline_cmd(
     raw: Path = typer.Option(Path("raw"), "--raw", help="Root of the campaign folders."),
     processed: Path = typer.Option(Path("processed"), "--processed", help="Output root."),
     drums: Optional[Path] = typer.Option(None, "--drums", help="Root of drum-test folders to diagnose (optional)."),
-    sweeps: Optional[Path] = typer.Option(None, "--sweeps", help="Folder of sweep specs to run incrementally (optional)."),
+    sweeps: Optional[Path] = typer.Option(
+        None, "--sweeps", help="Folder of sweep specs to run incrementally (optional)."
+    ),
     wait: bool = typer.Option(False, "--wait", help="Wait for another run's lock instead of exiting."),
-    conditions: str = typer.Option("nedc:driver,hwfet:driver,const90:cruise", "--conditions",
-                                   help="Forecast conditions, condition:mode separated by commas."),
+    conditions: str = typer.Option(
+        "nedc:driver,hwfet:driver,const90:cruise",
+        "--conditions",
+        help="Forecast conditions, condition:mode separated by commas.",
+    ),
     backend: BackendName = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,
@@ -41,27 +45,40 @@ def pipeline_cmd(
     try:
         with pipeline_lock(processed, wait=wait):
             with open_backend(backend, workers, scheduler) as be:
-                s = run_pipeline(raw, processed, conditions=conds, drums=drums, backend=be, sweeps=sweeps,
-                                 settings=ReduceSettings(workers=workers))  # --workers reaches the reduce step
+                s = run_pipeline(
+                    raw,
+                    processed,
+                    conditions=conds,
+                    drums=drums,
+                    backend=be,
+                    sweeps=sweeps,
+                    settings=ReduceSettings(workers=workers),
+                )  # --workers reaches the reduce step
     except LockedError as exc:
         err(f"error: {exc}")
         raise typer.Exit(LOCKED) from None
     except OSError as exc:  # a read-only or full output folder: a message, never a traceback
         from benchkit.io.atomic import output_error
 
-        err(f"error: {output_error(processed, exc)}; what was committed before stays readable, the next run "
-            "redoes the rest")
+        err(
+            f"error: {output_error(processed, exc)}; what was committed before stays readable, the next run "
+            "redoes the rest"
+        )
         raise typer.Exit(FAILED) from None
     if s.did_nothing and not s.errors:
-        err(f"nothing changed: {len(s.skipped)} campaign(s) up to date, {len(s.forecasts_skipped)} forecast(s), "
-            f"{len(s.diagnoses_skipped)} diagnosis(es) and {len(s.sweeps_skipped)} sweep(s) current ({s.seconds:.1f} s)")
+        err(
+            f"nothing changed: {len(s.skipped)} campaign(s) up to date, {len(s.forecasts_skipped)} forecast(s), "
+            f"{len(s.diagnoses_skipped)} diagnosis(es) and {len(s.sweeps_skipped)} sweep(s) current ({s.seconds:.1f} s)"
+        )
     else:
         maps = [m["campaign"] + " " + m["version"] for m in s.maps_written]
         diagnosed = [d["folder"] + ": " + d["cause"] for d in s.diagnosed]
         swept = [f"{w['sweep']} ({w['computed']} of {w['rows']} rows computed)" for w in s.sweeps_run]
-        err(f"reduced {s.reduced or 'none'}, up to date {s.skipped or 'none'}; maps written: {maps or 'none'}; "
+        err(
+            f"reduced {s.reduced or 'none'}, up to date {s.skipped or 'none'}; maps written: {maps or 'none'}; "
             f"forecasts run {len(s.forecasts_run)}, current {len(s.forecasts_skipped)}; diagnosed "
-            f"{diagnosed or 'none'}; sweeps run {swept or 'none'}, current {len(s.sweeps_skipped)} ({s.seconds:.1f} s)")
+            f"{diagnosed or 'none'}; sweeps run {swept or 'none'}, current {len(s.sweeps_skipped)} ({s.seconds:.1f} s)"
+        )
     for p in s.problems[:20]:
         err(f"  problem: {p}")
     for e in s.errors:

@@ -31,8 +31,9 @@ def pipeline_lock(processed: str | Path, wait: bool = False):
             fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
         except BlockingIOError:
             holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
-            raise LockedError(f"{path}: another pipeline run holds the lock (pid {holder}); "
-                              "try again later or pass --wait") from None
+            raise LockedError(
+                f"{path}: another pipeline run holds the lock (pid {holder}); try again later or pass --wait"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         yield path

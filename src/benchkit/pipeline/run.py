@@ -97,8 +97,9 @@ def _read_files_unchanged(folder: Path, out_dir: Path) -> bool:
     import pyarrow.parquet as pq
 
     try:
-        runs = pq.read_table(out_dir / "runs.parquet", columns=["file", "sha256"],
-                             page_checksum_verification=True).to_pylist()
+        runs = pq.read_table(
+            out_dir / "runs.parquet", columns=["file", "sha256"], page_checksum_verification=True
+        ).to_pylist()
     except Exception:  # noqa: BLE001 - unreadable: reduce again
         return False
     for r in runs:
@@ -113,10 +114,17 @@ def _read_files_unchanged(folder: Path, out_dir: Path) -> bool:
     return True
 
 
-def run_pipeline(raw: str | Path, processed: str | Path, *, conditions=DEFAULT_CONDITIONS,
-                 settings: ReduceSettings = ReduceSettings(), preset: str = "paper-car",
-                 drums: str | Path | None = None, backend: Backend | None = None,
-                 sweeps: str | Path | None = None) -> PipelineSummary:
+def run_pipeline(
+    raw: str | Path,
+    processed: str | Path,
+    *,
+    conditions=DEFAULT_CONDITIONS,
+    settings: ReduceSettings = ReduceSettings(),
+    preset: str = "paper-car",
+    drums: str | Path | None = None,
+    backend: Backend | None = None,
+    sweeps: str | Path | None = None,
+) -> PipelineSummary:
     """One incremental run over every campaign under ``raw`` (see module docstring).
 
     The forecasts and sweeps run on ``backend`` (``benchkit.backends``; default: in this process).
@@ -213,18 +221,34 @@ def _diagnoses(processed: Path, drums: Path, campaigns: list[str], summ: Pipelin
                     continue
             except ValueError:
                 pass
-        looks = looks or (MapLookup(art.maps, "piecewise").torque_loss_nm,
-                          MapLookup(art.maps, "interpolated").torque_loss_nm)
+        looks = looks or (
+            MapLookup(art.maps, "piecewise").torque_loss_nm,
+            MapLookup(art.maps, "interpolated").torque_loss_nm,
+        )
         try:
             dg = diagnose(f, *looks)
         except (InputError, ValueError) as exc:
             summ.errors.append(f"diagnose {f.name}: {exc}")
             continue
         plots = plot_diagnosis(dg.samples, dg.conditions, dg.cause, dest, dg.cause_effect, dg.torque_top_nm)
-        atomic_write_json(done, {**dg.to_json(), "inputs_key": key, "map": {"campaign": campaign, "version": art.version},
-                                 "plots": [str(p) for p in plots], "drum_folder": drum_folder_info(f)})
-        summ.diagnosed.append({"folder": f.name, "cause": dg.cause, "baseline_max_abs_error_pct":
-                               dg.baseline_max_abs_error_pct, "extended_max_abs_error_pct": dg.extended_max_abs_error_pct})
+        atomic_write_json(
+            done,
+            {
+                **dg.to_json(),
+                "inputs_key": key,
+                "map": {"campaign": campaign, "version": art.version},
+                "plots": [str(p) for p in plots],
+                "drum_folder": drum_folder_info(f),
+            },
+        )
+        summ.diagnosed.append(
+            {
+                "folder": f.name,
+                "cause": dg.cause,
+                "baseline_max_abs_error_pct": dg.baseline_max_abs_error_pct,
+                "extended_max_abs_error_pct": dg.extended_max_abs_error_pct,
+            }
+        )
 
 
 def drum_folder_info(folder: Path) -> dict:
@@ -240,7 +264,9 @@ def _sweeps(processed: Path, folder: Path, summ: PipelineSummary, backend: Backe
     from benchkit.sweep.store import ResultStore
     from benchkit.sweep.write import write_outputs
 
-    specs = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".toml", ".yaml", ".yml")) if folder.is_dir() else []
+    specs = (
+        sorted(p for p in folder.iterdir() if p.suffix.lower() in (".toml", ".yaml", ".yml")) if folder.is_dir() else []
+    )
     if not specs:
         summ.errors.append(f"sweeps: no sweep spec (*.toml, *.yaml) in {folder}")
         return
@@ -256,8 +282,9 @@ def _sweeps(processed: Path, folder: Path, summ: PipelineSummary, backend: Backe
             summ.sweeps_skipped.append(spec.name)
             continue
         write_outputs(spec, res, out)
-        summ.sweeps_run.append({"sweep": spec.name, "rows": res.rows, "computed": res.computed, "reused": res.reused,
-                                "failed": res.failed})
+        summ.sweeps_run.append(
+            {"sweep": spec.name, "rows": res.rows, "computed": res.computed, "reused": res.reused, "failed": res.failed}
+        )
         if res.failed:
             summ.problems.append(f"sweep {spec.name}: {res.failed} of {res.rows} rows failed (see sweep.json)")
 
@@ -280,8 +307,9 @@ def run_forecast_task(task: ForecastTask):
     return forecast(task.car, task.condition, task.mode, task.lower_loss, task.upper_loss)
 
 
-def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, summ: PipelineSummary,
-               backend: Backend | None) -> None:
+def _forecasts(
+    processed: Path, campaigns: list[str], conditions, preset: str, summ: PipelineSummary, backend: Backend | None
+) -> None:
     from benchkit.backends.local import InProcessBackend
     from benchkit.io.atomic import atomic_write_parquet
     from benchkit.maps.artefact import find_artefact
@@ -324,10 +352,18 @@ def _forecasts(processed: Path, campaigns: list[str], conditions, preset: str, s
         except ValueError as exc:  # a non-finite value in the series: not written, and said so
             summ.errors.append(f"forecast {c} {cond} {mode}: {exc}")
             continue
-        atomic_write_json(folder / "forecast.json", {
-            **f.summary(), "campaign": c, "map_version": art.version, "map_content_sha256": art.manifest["content_sha256"],
-            "preset": preset, "engine_option": getattr(task.car, "notes", {}).get("engine_option"),
-            "calibration": {"fuel_scale": 1.0, "calibrated": False}, "series": "series.parquet"})
-        summ.forecasts_run.append({"campaign": c, "condition": cond, "mode": mode,
-                                   "l_per_100km": f.result.l_per_100km})
+        atomic_write_json(
+            folder / "forecast.json",
+            {
+                **f.summary(),
+                "campaign": c,
+                "map_version": art.version,
+                "map_content_sha256": art.manifest["content_sha256"],
+                "preset": preset,
+                "engine_option": getattr(task.car, "notes", {}).get("engine_option"),
+                "calibration": {"fuel_scale": 1.0, "calibrated": False},
+                "series": "series.parquet",
+            },
+        )
+        summ.forecasts_run.append({"campaign": c, "condition": cond, "mode": mode, "l_per_100km": f.result.l_per_100km})
     summ.forecasts_run.sort(key=lambda d: (d["campaign"], d["condition"], d["mode"]))

@@ -116,8 +116,12 @@ def _executor(workers: int, n_jobs: int) -> Executor | None:
     w = workers or os.cpu_count() or 1
     if w <= 1 or n_jobs < 64:  # small campaigns: process start-up costs more than it saves
         return None
-    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("fork" if sys.platform != "win32" else "spawn"),
-                               initializer=worker_init, initargs=(os.getpid(),))  # workers die with this process
+    return ProcessPoolExecutor(
+        max_workers=w,
+        mp_context=mp.get_context("fork" if sys.platform != "win32" else "spawn"),
+        initializer=worker_init,
+        initargs=(os.getpid(),),
+    )  # workers die with this process
 
 
 def _summaries(jobs: list[RunJob], workers: int, progress: bool = False, label: str = "") -> pd.DataFrame:
@@ -154,12 +158,21 @@ def _refuse_duplicates(rows: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
     for rec in rows.to_dict("records"):
         key = tuple("" if (isinstance(rec[k], float) and np.isnan(rec[k])) else rec[k] for k in keys)
         if rec["file"] in files:
-            refused.append({"file": rec["file"], "reason": f"runs.csv row {rec['row']}: the same file is already "
-                                                           f"listed in row {files[rec['file']]}"})
+            refused.append(
+                {
+                    "file": rec["file"],
+                    "reason": f"runs.csv row {rec['row']}: the same file is already listed in row {files[rec['file']]}",
+                }
+            )
             keep.append(False)
         elif key in first_of:
-            refused.append({"file": rec["file"], "reason": f"runs.csv row {rec['row']}: duplicate repeat {rec['repeat']} "
-                                                           f"of the point in row {first_of[key]}; the first is used"})
+            refused.append(
+                {
+                    "file": rec["file"],
+                    "reason": f"runs.csv row {rec['row']}: duplicate repeat {rec['repeat']} "
+                    f"of the point in row {first_of[key]}; the first is used",
+                }
+            )
             keep.append(False)
         else:
             first_of[key] = rec["row"]
@@ -173,8 +186,12 @@ def _output_equipment(meta: CampaignMeta, oe_runs: pd.DataFrame, folder: Path) -
         return fit_output_equipment(oe_runs, str(folder))
     if meta.output_equipment_loss is not None:
         c = meta.output_equipment_loss.curves
-        return OutputEquipmentLoss(curves=(ExpCurve(c[0].a, c[0].b), ExpCurve(c[1].a, c[1].b)), central=None,
-                                   speed=meta.output_equipment_loss.speed, source="campaign.json")
+        return OutputEquipmentLoss(
+            curves=(ExpCurve(c[0].a, c[0].b), ExpCurve(c[1].a, c[1].b)),
+            central=None,
+            speed=meta.output_equipment_loss.speed,
+            source="campaign.json",
+        )
     return paper_output_equipment()
 
 
@@ -194,8 +211,14 @@ def _coverage(points: pd.DataFrame) -> dict:
     r, s, t = (np.sort(points[c].unique()) for c in POINT_KEYS)
     have = set(map(tuple, points[POINT_KEYS].to_numpy()))
     missing = [f"r{a:.3f}_n{b:.0f}_t{c:03.0f}" for a in r for b in s for c in t if (a, b, c) not in have]
-    return {"ratios": r.tolist(), "speeds_rpm": s.tolist(), "torques_nm": t.tolist(),
-            "grid_points": len(r) * len(s) * len(t), "present": len(have), "missing": missing}
+    return {
+        "ratios": r.tolist(),
+        "speeds_rpm": s.tolist(),
+        "torques_nm": t.tolist(),
+        "grid_points": len(r) * len(s) * len(t),
+        "present": len(have),
+        "missing": missing,
+    }
 
 
 def _exclude(runs: pd.DataFrame, files: pd.Series, reasons: pd.Series, flag: str | None = None) -> None:
@@ -217,7 +240,9 @@ def _flag_points(points: pd.DataFrame, runs: pd.DataFrame, flag: str) -> None:
     points.loc[hit, "flags"] = (points.loc[hit, "flags"] + "," + flag).str.strip(",")
 
 
-def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSettings = ReduceSettings()) -> CampaignResult:
+def reduce_campaign(
+    folder: str | Path, out_root: str | Path, settings: ReduceSettings = ReduceSettings()
+) -> CampaignResult:
     """Reduce one campaign folder; bad input is reported in the result, never raised.
 
     Nothing is written (the previous outputs stay) when the campaign cannot be reduced, when no
@@ -243,17 +268,41 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     listed = set(index.rows["file"])
     runs_dir = folder / "runs"
     if runs_dir.is_dir() and runs_dir.resolve().parent == folder.resolve():
-        unlisted = sorted(str(p.relative_to(folder)) for p in runs_dir.rglob("*") if p.is_file()
-                          and not p.name.startswith(".") and str(p.relative_to(folder)) not in listed)
+        unlisted = sorted(
+            str(p.relative_to(folder))
+            for p in runs_dir.rglob("*")
+            if p.is_file() and not p.name.startswith(".") and str(p.relative_to(folder)) not in listed
+        )
         if unlisted:
-            res.warnings.append(f"{len(unlisted)} file(s) under runs/ are not listed in runs.csv and were not read: "
-                                + ", ".join(unlisted[:5]) + (" ..." if len(unlisted) > 5 else ""))
-    jobs = [RunJob(str(folder), f, k, meta.sample_rate_hz, meta.run_duration_s, meta.oil_temp_setpoint_c,
-                   meta.oil_temp_tolerance_c, settings.steady, source, limits) for f, k in zip(rows["file"], rows["kind"])]
+            res.warnings.append(
+                f"{len(unlisted)} file(s) under runs/ are not listed in runs.csv and were not read: "
+                + ", ".join(unlisted[:5])
+                + (" ..." if len(unlisted) > 5 else "")
+            )
+    jobs = [
+        RunJob(
+            str(folder),
+            f,
+            k,
+            meta.sample_rate_hz,
+            meta.run_duration_s,
+            meta.oil_temp_setpoint_c,
+            meta.oil_temp_tolerance_c,
+            settings.steady,
+            source,
+            limits,
+        )
+        for f, k in zip(rows["file"], rows["kind"])
+    ]
     summ = _summaries(jobs, settings.workers, settings.progress, cid)
-    runs = rows.reset_index(drop=True).rename(columns={"ratio": "ratio_nominal", "input_speed_rpm": "input_speed_set_rpm",
-                                                       "input_torque_nm": "input_torque_set_nm",
-                                                       "output_speed_rpm": "output_speed_set_rpm"})
+    runs = rows.reset_index(drop=True).rename(
+        columns={
+            "ratio": "ratio_nominal",
+            "input_speed_rpm": "input_speed_set_rpm",
+            "input_torque_nm": "input_torque_set_nm",
+            "output_speed_rpm": "output_speed_set_rpm",
+        }
+    )
     runs = pd.concat([runs, summ.drop(columns="file")], axis=1) if len(runs) else runs.assign(status=[], reason=[])
     used = runs["status"] == "used"
     try:
@@ -272,23 +321,38 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     _exclude(runs, cvt_all["file"], bad)
     cvt = cvt_all[bad == ""].copy()
     cvt["outlier"] = flag_outliers(cvt, settings.outlier_k) if len(cvt) else []
-    _exclude(runs, cvt["file"], pd.Series(np.where(cvt["outlier"], _outlier_reasons(cvt), ""), index=cvt.index),
-             flag="outlier_repeat")
+    _exclude(
+        runs,
+        cvt["file"],
+        pd.Series(np.where(cvt["outlier"], _outlier_reasons(cvt), ""), index=cvt.index),
+        flag="outlier_repeat",
+    )
     stats = cvt[~cvt["outlier"].astype(bool)]
-    planned = runs[runs["kind"] == "cvt"].groupby(["ratio_nominal", "input_speed_set_rpm", "input_torque_set_nm"]).size()
+    planned = (
+        runs[runs["kind"] == "cvt"].groupby(["ratio_nominal", "input_speed_set_rpm", "input_torque_set_nm"]).size()
+    )
     expected = int(planned.mode().iloc[0]) if len(planned) else 0
-    points = point_table(stats, cid, expected, inp, meta.sensors, meta.final_drive_ratio) if len(stats) else \
-        pd.DataFrame(columns=POINT_COLUMN_NAMES)
+    points = (
+        point_table(stats, cid, expected, inp, meta.sensors, meta.final_drive_ratio)
+        if len(stats)
+        else pd.DataFrame(columns=POINT_COLUMN_NAMES)
+    )
     points = points[POINT_COLUMN_NAMES]
     if len(points):
         _flag_points(points, cvt[cvt["outlier"].astype(bool)], "outlier_repeat")
         _flag_points(points, cvt_all[bad != ""], "implausible_repeat")
     # run table: Eq. 39-42 columns of every cvt run that got that far (implausible ones show why)
-    runs = runs.merge(cvt_all[["file", "ratio_measured", "torque_loss_nm", "torque_loss_lower_nm",
-                               "torque_loss_upper_nm", "efficiency"]], on="file", how="left")
+    runs = runs.merge(
+        cvt_all[
+            ["file", "ratio_measured", "torque_loss_nm", "torque_loss_lower_nm", "torque_loss_upper_nm", "efficiency"]
+        ],
+        on="file",
+        how="left",
+    )
     runs["campaign"] = cid
-    refused_df = pd.DataFrame([{"campaign": cid, "file": r["file"], "status": "excluded",
-                                "reason": r["reason"], "kind": ""} for r in refused])
+    refused_df = pd.DataFrame(
+        [{"campaign": cid, "file": r["file"], "status": "excluded", "reason": r["reason"], "kind": ""} for r in refused]
+    )
     runs = pd.concat([runs, refused_df], ignore_index=True) if len(refused_df) else runs
     runs = finite_or_nan(runs.reindex(columns=RUN_COLUMN_NAMES))
     for c in ("n_samples", "repeat"):
@@ -300,8 +364,10 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
     res.n_excluded, res.n_used = len(excl), int((runs["status"] == "used").sum())
     res.n_points = len(points)
     res.coverage = _coverage(points)
-    res.flag_counts = {f: int(points["flags"].str.split(",").apply(lambda x, f=f: f in x).sum())
-                       for f in sorted({f for s in points["flags"] for f in s.split(",") if f})}
+    res.flag_counts = {
+        f: int(points["flags"].str.split(",").apply(lambda x, f=f: f in x).sum())
+        for f in sorted({f for s in points["flags"] for f in s.split(",") if f})
+    }
     res.raw_sha256 = _raw_hash(folder, runs[runs["sha256"] != ""])
     out_dir = Path(out_root) / out_name
     refusal = _refusal(res, settings.max_excluded_share, out_dir)
@@ -309,24 +375,44 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
         res.error = refusal
         return res
     header = {
-        "campaign": cid, "transmission": meta.transmission, "benchkit_version": __version__,
+        "campaign": cid,
+        "transmission": meta.transmission,
+        "benchkit_version": __version__,
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "points_schema_version": POINTS_SCHEMA_VERSION, "raw_folder": str(folder), "raw_sha256": res.raw_sha256,
-        "settings": settings.hashed(), "settings_sha256": settings.sha256(), "final_drive_ratio": meta.final_drive_ratio,
-        "oil_temp_setpoint_c": meta.oil_temp_setpoint_c, "oil_temp_tolerance_c": meta.oil_temp_tolerance_c,
-        "output_equipment": out.to_dict(), "input_equipment": inp.to_dict(),
+        "points_schema_version": POINTS_SCHEMA_VERSION,
+        "raw_folder": str(folder),
+        "raw_sha256": res.raw_sha256,
+        "settings": settings.hashed(),
+        "settings_sha256": settings.sha256(),
+        "final_drive_ratio": meta.final_drive_ratio,
+        "oil_temp_setpoint_c": meta.oil_temp_setpoint_c,
+        "oil_temp_tolerance_c": meta.oil_temp_tolerance_c,
+        "output_equipment": out.to_dict(),
+        "input_equipment": inp.to_dict(),
     }
 
     def manifest(h: dict[str, str]) -> bytes:
-        return json_bytes({**header, "points_sha256": h["points.parquet"], "runs_sha256": h["runs.parquet"],
-                           "summary": {k: v for k, v in res.to_dict().items() if k not in ("excluded",)},
-                           "excluded": res.excluded})
+        return json_bytes(
+            {
+                **header,
+                "points_sha256": h["points.parquet"],
+                "runs_sha256": h["runs.parquet"],
+                "summary": {k: v for k, v in res.to_dict().items() if k not in ("excluded",)},
+                "excluded": res.excluded,
+            }
+        )
 
     try:
-        commit(out_dir, {"points.parquet": parquet_bytes(points), "runs.parquet": parquet_bytes(runs)},
-               "reduction.json", manifest)
+        commit(
+            out_dir,
+            {"points.parquet": parquet_bytes(points), "runs.parquet": parquet_bytes(runs)},
+            "reduction.json",
+            manifest,
+        )
     except OSError as exc:
-        res.error = output_error(out_dir, exc) + "; the previous outputs, if any, are kept (or completed by the next run)"
+        res.error = (
+            output_error(out_dir, exc) + "; the previous outputs, if any, are kept (or completed by the next run)"
+        )
         return res
     except ValueError as exc:  # parquet_bytes refuses a non-finite value: a bug guard, never silent
         res.error = f"nothing written: {exc}"
@@ -338,14 +424,21 @@ def reduce_campaign(folder: str | Path, out_root: str | Path, settings: ReduceSe
 def _outlier_reasons(cvt: pd.DataFrame) -> np.ndarray:
     med = cvt.groupby(POINT_KEYS)["torque_loss_nm"].transform("median").to_numpy()
     loss = cvt["torque_loss_nm"].to_numpy()
-    return np.array([f"outlier repeat: torque loss {a:.3f} N·m against the point's median {m:.3f} N·m (more than "
-                     "the outlier limit): excluded from the statistics" for a, m in zip(loss, med)], dtype=object)
+    return np.array(
+        [
+            f"outlier repeat: torque loss {a:.3f} N·m against the point's median {m:.3f} N·m (more than "
+            "the outlier limit): excluded from the statistics"
+            for a, m in zip(loss, med)
+        ],
+        dtype=object,
+    )
 
 
 def _refusal(res: CampaignResult, max_share: float, out_dir: Path) -> str | None:
     """Why the outputs must not be written (the previous ones are kept), or None."""
-    kept = "nothing written" + (f"; the previous outputs in {out_dir} are kept" if (out_dir / "reduction.json").is_file()
-                                else "")
+    kept = "nothing written" + (
+        f"; the previous outputs in {out_dir} are kept" if (out_dir / "reduction.json").is_file() else ""
+    )
     reasons = pd.Series([e["reason"] for e in res.excluded], dtype=object)
     common = ""
     if len(reasons):
@@ -358,9 +451,13 @@ def _refusal(res: CampaignResult, max_share: float, out_dir: Path) -> str | None
         return f"no usable test point: {res.n_excluded} of {res.n_runs_listed} runs excluded{common}: {kept}"
     share = res.n_excluded / res.n_runs_listed
     if share > max_share:
-        return (f"{res.n_excluded} of {res.n_runs_listed} runs excluded ({share:.0%}, more than the "
-                f"{max_share:.0%} allowed){common}: {kept}")
+        return (
+            f"{res.n_excluded} of {res.n_runs_listed} runs excluded ({share:.0%}, more than the "
+            f"{max_share:.0%} allowed){common}: {kept}"
+        )
     return None
+
+
 def duplicate_ids(folders: list[Path]) -> dict[Path, str]:
     """Folders whose campaign id another folder also has: ``{folder: error}`` naming both.
 
@@ -378,21 +475,34 @@ def duplicate_ids(folders: list[Path]) -> dict[Path, str]:
         if len(fs) > 1:
             for f in fs:
                 others = ", ".join(str(o) for o in fs if o != f)
-                errors[f] = (f"{f / 'campaign.json'}: campaign id {cid!r} is also the id of {others}: two folders with "
-                             "one id would write the same outputs; give each its own 'campaign' in campaign.json "
-                             "(neither was reduced)")
+                errors[f] = (
+                    f"{f / 'campaign.json'}: campaign id {cid!r} is also the id of {others}: two folders with "
+                    "one id would write the same outputs; give each its own 'campaign' in campaign.json "
+                    "(neither was reduced)"
+                )
     return errors
 
 
-def reduce_tree(root: str | Path, out_root: str | Path, settings: ReduceSettings = ReduceSettings()) -> list[CampaignResult]:
+def reduce_tree(
+    root: str | Path, out_root: str | Path, settings: ReduceSettings = ReduceSettings()
+) -> list[CampaignResult]:
     """Reduce every campaign folder under ``root`` (or ``root`` itself if it is one)."""
     root = Path(root)
     if not root.is_dir():
         return [CampaignResult(campaign=root.name, folder=str(root), error=f"{root}: not a folder")]
     folders = find_campaigns(root)
     if not folders:
-        return [CampaignResult(campaign=root.name, folder=str(root),
-                               error=f"{root}: no campaign folder (one with campaign.json and runs.csv) here")]
+        return [
+            CampaignResult(
+                campaign=root.name,
+                folder=str(root),
+                error=f"{root}: no campaign folder (one with campaign.json and runs.csv) here",
+            )
+        ]
     dup = duplicate_ids(folders)
-    return [CampaignResult(campaign=f.name, folder=str(f), error=dup[f]) if f in dup
-            else reduce_campaign(f, out_root, settings) for f in folders]
+    return [
+        CampaignResult(campaign=f.name, folder=str(f), error=dup[f])
+        if f in dup
+        else reduce_campaign(f, out_root, settings)
+        for f in folders
+    ]

@@ -76,19 +76,29 @@ class OutputEquipmentLoss:
         return self.central(n) * np.sqrt(np.sum(w**2 * var, axis=-1))
 
     def to_dict(self) -> dict:
-        return {"source": self.source, "speed": self.speed,
-                "curves": {"first": self.curves[0].to_dict(), "second": self.curves[1].to_dict(),
-                           "central": self.central.to_dict() if self.central else None},
-                "measured_speed_range_rpm": self.measured_speed_range_rpm, "per_speed": self.per_speed,
-                "central_log_variance": (None if self.central_log_variance is None else
-                                         {"speeds_rpm": list(self.central_log_variance[0]),
-                                          "variance": list(self.central_log_variance[1])})}
+        return {
+            "source": self.source,
+            "speed": self.speed,
+            "curves": {
+                "first": self.curves[0].to_dict(),
+                "second": self.curves[1].to_dict(),
+                "central": self.central.to_dict() if self.central else None,
+            },
+            "measured_speed_range_rpm": self.measured_speed_range_rpm,
+            "per_speed": self.per_speed,
+            "central_log_variance": (
+                None
+                if self.central_log_variance is None
+                else {"speeds_rpm": list(self.central_log_variance[0]), "variance": list(self.central_log_variance[1])}
+            ),
+        }
 
 
 def paper_output_equipment() -> OutputEquipmentLoss:
     """Eq. 37-38 as printed, argument n_p."""
-    return OutputEquipmentLoss(curves=(ExpCurve(*PAPER_CURVES[0]), ExpCurve(*PAPER_CURVES[1])), central=None,
-                               speed="input", source="paper")
+    return OutputEquipmentLoss(
+        curves=(ExpCurve(*PAPER_CURVES[0]), ExpCurve(*PAPER_CURVES[1])), central=None, speed="input", source="paper"
+    )
 
 
 def fit_output_equipment(runs: pd.DataFrame, campaign_path: str) -> OutputEquipmentLoss:
@@ -104,14 +114,30 @@ def fit_output_equipment(runs: pd.DataFrame, campaign_path: str) -> OutputEquipm
     loss = runs["output_torque_nm"].to_numpy()
     if (loss <= 0).any():
         bad = runs.loc[loss <= 0, "file"].iloc[0]
-        raise InputError(f"{campaign_path}/{bad}", "output-equipment loss (output_torque_nm) must be positive to "
-                                                   "fit T = a exp(b n) (Eq. 37-38)", channel="output_torque_nm")
-    stats = (runs.assign(loss=loss).groupby("output_speed_set_rpm")
-             .agg(speed_rpm=("output_speed_rpm", "mean"), mean_nm=("loss", "mean"), min_nm=("loss", "min"),
-                  max_nm=("loss", "max"), std_nm=("loss", "std"), n=("loss", "size")).reset_index())
+        raise InputError(
+            f"{campaign_path}/{bad}",
+            "output-equipment loss (output_torque_nm) must be positive to fit T = a exp(b n) (Eq. 37-38)",
+            channel="output_torque_nm",
+        )
+    stats = (
+        runs.assign(loss=loss)
+        .groupby("output_speed_set_rpm")
+        .agg(
+            speed_rpm=("output_speed_rpm", "mean"),
+            mean_nm=("loss", "mean"),
+            min_nm=("loss", "min"),
+            max_nm=("loss", "max"),
+            std_nm=("loss", "std"),
+            n=("loss", "size"),
+        )
+        .reset_index()
+    )
     if len(stats) < 2:
-        raise InputError(campaign_path, f"output-equipment runs at {len(stats)} speed(s); at least 2 are needed to "
-                                        "fit the curves of Eq. 37-38 (or give output_equipment_loss in campaign.json)")
+        raise InputError(
+            campaign_path,
+            f"output-equipment runs at {len(stats)} speed(s); at least 2 are needed to "
+            "fit the curves of Eq. 37-38 (or give output_equipment_loss in campaign.json)",
+        )
     x = stats["speed_rpm"].to_numpy()
 
     def slope(col: str) -> float:
@@ -122,10 +148,15 @@ def fit_output_equipment(runs: pd.DataFrame, campaign_path: str) -> OutputEquipm
     a_hi = float(np.max(loss / np.exp(b_hi * n)))
     a_c = float(np.exp(np.mean(np.log(stats["mean_nm"].to_numpy()) - b_c * x)))
     per_speed = [{k: (float(v) if k != "n" else int(v)) for k, v in r.items()} for r in stats.to_dict("records")]
-    return OutputEquipmentLoss(curves=(ExpCurve(a_lo, b_lo), ExpCurve(a_hi, b_hi)), central=ExpCurve(a_c, b_c),
-                               speed="output", source="runs",
-                               measured_speed_range_rpm=(float(x.min()), float(x.max())), per_speed=per_speed,
-                               central_log_variance=_log_mean_variance(stats, b_c, a_c))
+    return OutputEquipmentLoss(
+        curves=(ExpCurve(a_lo, b_lo), ExpCurve(a_hi, b_hi)),
+        central=ExpCurve(a_c, b_c),
+        speed="output",
+        source="runs",
+        measured_speed_range_rpm=(float(x.min()), float(x.max())),
+        per_speed=per_speed,
+        central_log_variance=_log_mean_variance(stats, b_c, a_c),
+    )
 
 
 def _log_mean_variance(stats: pd.DataFrame, b_c: float, a_c: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -187,17 +218,35 @@ class InputEquipmentLoss:
         return (s < self.speeds_rpm[0] - span) | (s > self.speeds_rpm[-1] + span)
 
     def to_dict(self) -> dict:
-        return {"source": self.source, "speeds_rpm": self.speeds_rpm.tolist(), "loss_nm": self.loss_nm.tolist(),
-                "std_nm": self.std_nm.tolist(), "n": self.n.tolist()}
+        return {
+            "source": self.source,
+            "speeds_rpm": self.speeds_rpm.tolist(),
+            "loss_nm": self.loss_nm.tolist(),
+            "std_nm": self.std_nm.tolist(),
+            "n": self.n.tolist(),
+        }
 
 
 def input_equipment_from_runs(runs: pd.DataFrame) -> InputEquipmentLoss:
     """Mean input-equipment loss per set speed from used ``input_equipment`` runs."""
-    g = (runs.groupby("input_speed_set_rpm")
-         .agg(speed=("input_speed_rpm", "mean"), loss=("input_torque_nm", "mean"),
-              std=("input_torque_nm", "std"), n=("input_torque_nm", "size")).reset_index().sort_values("speed"))
-    return InputEquipmentLoss(g["speed"].to_numpy(float), g["loss"].to_numpy(float), g["std"].to_numpy(float),
-                              g["n"].to_numpy(int), source="runs")
+    g = (
+        runs.groupby("input_speed_set_rpm")
+        .agg(
+            speed=("input_speed_rpm", "mean"),
+            loss=("input_torque_nm", "mean"),
+            std=("input_torque_nm", "std"),
+            n=("input_torque_nm", "size"),
+        )
+        .reset_index()
+        .sort_values("speed")
+    )
+    return InputEquipmentLoss(
+        g["speed"].to_numpy(float),
+        g["loss"].to_numpy(float),
+        g["std"].to_numpy(float),
+        g["n"].to_numpy(int),
+        source="runs",
+    )
 
 
 def no_input_equipment() -> InputEquipmentLoss:

@@ -44,10 +44,14 @@ def channel_limits(meta, source) -> dict[str, float]:
     """Largest plausible |sample| per run-log channel (module rule 1): torques [N·m], speeds
     [r/min], oil [°C]."""
     declared = (meta.model_extra or {}).get("torque_range_nm", {})
-    if not isinstance(declared, dict) or any(k not in TORQUE_CHANNELS or isinstance(v, bool)
-                                             or not isinstance(v, (int, float)) for k, v in declared.items()):
-        raise InputError(source, "key 'torque_range_nm': expected {\"input_torque_nm\": <max |T| in N·m>, "
-                                 "\"output_torque_nm\": <max |T| in N·m>}")
+    if not isinstance(declared, dict) or any(
+        k not in TORQUE_CHANNELS or isinstance(v, bool) or not isinstance(v, (int, float)) for k, v in declared.items()
+    ):
+        raise InputError(
+            source,
+            "key 'torque_range_nm': expected {\"input_torque_nm\": <max |T| in N·m>, "
+            '"output_torque_nm": <max |T| in N·m>}',
+        )
     out = {}
     for ch in TORQUE_CHANNELS:
         if ch in declared:
@@ -76,16 +80,19 @@ def cvt_problems(cvt: pd.DataFrame, i0: float, sensors: dict) -> pd.Series:
     for k in range(len(cvt)):
         r = ""
         if not (math.isfinite(ratio[k]) and math.isfinite(eff[k]) and math.isfinite(loss[k])):
-            r = (f"implausible: non-finite result (measured ratio {ratio[k]}, efficiency {eff[k]}, "
-                 f"loss {loss[k]} N·m)")
+            r = f"implausible: non-finite result (measured ratio {ratio[k]}, efficiency {eff[k]}, loss {loss[k]} N·m)"
         elif abs(ratio[k] / nominal[k] - 1.0) > RATIO_TOLERANCE:
-            r = (f"implausible: measured ratio {ratio[k]:.4f} is {100 * (ratio[k] / nominal[k] - 1):+.1f} % from the "
-                 f"set ratio {nominal[k]:g} (allowed ±{100 * RATIO_TOLERANCE:g} %): a speed channel or set point is "
-                 "wrong")
+            r = (
+                f"implausible: measured ratio {ratio[k]:.4f} is {100 * (ratio[k] / nominal[k] - 1):+.1f} % from the "
+                f"set ratio {nominal[k]:g} (allowed ±{100 * RATIO_TOLERANCE:g} %): a speed channel or set point is "
+                "wrong"
+            )
         elif not eff[k] > 0.0:
-            r = (f"implausible: efficiency {eff[k]:.4g} is not above 0 (output torque sign or unit wrong?)")
+            r = f"implausible: efficiency {eff[k]:.4g} is not above 0 (output torque sign or unit wrong?)"
         elif loss[k] + COVERAGE_K * u_loss[k] < 0.0:
-            r = (f"implausible: torque loss {loss[k]:.4g} N·m is below 0 (efficiency {eff[k]:.4g} above 1) beyond "
-                 f"the sensor uncertainty (±{COVERAGE_K * u_loss[k]:.2g} N·m)")
+            r = (
+                f"implausible: torque loss {loss[k]:.4g} N·m is below 0 (efficiency {eff[k]:.4g} above 1) beyond "
+                f"the sensor uncertainty (±{COVERAGE_K * u_loss[k]:.2g} N·m)"
+            )
         reasons.append(r)
     return pd.Series(reasons, index=cvt.index, dtype=object)

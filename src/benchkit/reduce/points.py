@@ -40,7 +40,11 @@ def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: 
     t_dc = r["output_torque_nm"].to_numpy()
     r["ratio_measured"] = ratio
     r["input_equipment_loss_nm"] = t_inc_loss
-    r["output_equipment_loss_low_nm"], r["output_equipment_loss_nm"], r["output_equipment_loss_high_nm"] = low, central, high
+    r["output_equipment_loss_low_nm"], r["output_equipment_loss_nm"], r["output_equipment_loss_high_nm"] = (
+        low,
+        central,
+        high,
+    )
     r["cvt_input_torque_nm"] = t_h_in
     r["cvt_output_torque_nm"] = t_dc + central  # Eq. 39/42: T_dc + T_dc,loss (not Eq. 41's minus)
     gear = ratio * i0
@@ -132,8 +136,9 @@ def _pooled_std(points: pd.DataFrame, s: np.ndarray, n: np.ndarray) -> np.ndarra
         return np.sqrt(np.where(sums["dof"] > 0, sums["ss"] / sums["dof"], np.nan))
 
 
-def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: InputEquipmentLoss,
-                sensors: dict, i0: float) -> pd.DataFrame:
+def point_table(
+    cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: InputEquipmentLoss, sensors: dict, i0: float
+) -> pd.DataFrame:
     """Statistics of the repeats per point, uncertainty parts, and point flags."""
     g = cvt.groupby(POINT_KEYS, sort=True)
     mean = g.mean(numeric_only=True)
@@ -144,10 +149,26 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
     p.insert(1, "point_id", [point_id(r, s, t) for r, s, t in mean.index])
     p["n_repeats"] = n
     p["n_repeats_expected"] = expected_repeats
-    for c in ("ratio_measured", "input_speed_rpm", "output_speed_rpm", "input_torque_nm", "output_torque_nm",
-              "oil_temp_c", "input_equipment_loss_nm", "output_equipment_loss_nm", "output_equipment_loss_low_nm",
-              "output_equipment_loss_high_nm", "cvt_input_torque_nm", "cvt_output_torque_nm", "torque_loss_nm",
-              "torque_loss_lower_nm", "torque_loss_upper_nm", "efficiency", "efficiency_lower", "efficiency_upper"):
+    for c in (
+        "ratio_measured",
+        "input_speed_rpm",
+        "output_speed_rpm",
+        "input_torque_nm",
+        "output_torque_nm",
+        "oil_temp_c",
+        "input_equipment_loss_nm",
+        "output_equipment_loss_nm",
+        "output_equipment_loss_low_nm",
+        "output_equipment_loss_high_nm",
+        "cvt_input_torque_nm",
+        "cvt_output_torque_nm",
+        "torque_loss_nm",
+        "torque_loss_lower_nm",
+        "torque_loss_upper_nm",
+        "efficiency",
+        "efficiency_lower",
+        "efficiency_upper",
+    ):
         p[c] = mean[c].to_numpy()
     p["ratio_measured_std"] = std["ratio_measured"].to_numpy()
     p["oil_temp_min_c"] = g["oil_temp_min_c"].min().to_numpy()
@@ -167,7 +188,9 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
     u_eq = np.where(np.isfinite(u_eq_fit), u_eq_fit, u_eq_bounds)
     u_in = inp.standard_uncertainty(p["input_speed_rpm"].to_numpy())
     gear = p["ratio_measured"].to_numpy() * i0
-    u_sens, u_eff_sens = sensor_uncertainty(sensors, p["cvt_input_torque_nm"].to_numpy(), gear, p["efficiency"].to_numpy())
+    u_sens, u_eff_sens = sensor_uncertainty(
+        sensors, p["cvt_input_torque_nm"].to_numpy(), gear, p["efficiency"].to_numpy()
+    )
     # the bounds cover the equipment loss; the mean itself is uncertain by its repeatability, the
     # input-equipment loss it used and the sensors' calibration, so the u95 bounds add those (k = 2)
     # outside each bound
@@ -190,8 +213,11 @@ def point_table(cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: In
     # T_H,in (Eq. 42: eta = 1 - L / T_H,in); pooling the efficiency's own s over the torques would
     # mix a scatter that grows tenfold from 200 to 20 N·m
     u_eff_rep = u_rep / t_in
-    u_eff_eq = np.where(np.isfinite(u_eq_fit), u_eq / t_in,  # Eq. 42: eta = 1 - L / T_H,in
-                        (p["efficiency_upper"] - p["efficiency_lower"]).to_numpy() / (2 * np.sqrt(3.0)))
+    u_eff_eq = np.where(
+        np.isfinite(u_eq_fit),
+        u_eq / t_in,  # Eq. 42: eta = 1 - L / T_H,in
+        (p["efficiency_upper"] - p["efficiency_lower"]).to_numpy() / (2 * np.sqrt(3.0)),
+    )
     u_eff_c = np.sqrt(np.nan_to_num(u_eff_rep) ** 2 + u_eff_eq**2 + (eff * u_in / t_in) ** 2 + u_eff_sens**2)
     p["efficiency_u_combined"] = u_eff_c
     p["efficiency_u95"] = COVERAGE_K * u_eff_c

@@ -11,10 +11,14 @@ def summary_text(r: CampaignResult) -> str:
     if r.error:
         return f"[{r.campaign}] FAILED: {r.error}"
     cov = r.coverage
-    lines = [f"[{r.campaign}] {r.n_points} points ({cov.get('present', 0)} of a {cov.get('grid_points', 0)}-point grid), "
-             f"{r.n_used} runs used, {r.n_excluded} excluded; output-equipment loss from {r.output_equipment_source}"]
+    lines = [
+        f"[{r.campaign}] {r.n_points} points ({cov.get('present', 0)} of a {cov.get('grid_points', 0)}-point grid), "
+        f"{r.n_used} runs used, {r.n_excluded} excluded; output-equipment loss from {r.output_equipment_source}"
+    ]
     if cov.get("missing"):
-        lines.append(f"  missing grid points: {', '.join(cov['missing'][:10])}" + (" ..." if len(cov["missing"]) > 10 else ""))
+        lines.append(
+            f"  missing grid points: {', '.join(cov['missing'][:10])}" + (" ..." if len(cov["missing"]) > 10 else "")
+        )
     for e in r.excluded[:MAX_LISTED]:
         lines.append(f"  excluded {e['file']}: {e['reason']}")
     if len(r.excluded) > MAX_LISTED:

@@ -35,9 +35,24 @@ class RunJob:
 
 
 #: fields of a run summary, in the order :func:`summarise_run` returns them
-SUMMARY_FIELDS = ("file", "status", "reason", "flags", "sha256", "n_samples", "duration_s", "settle_time_s",
-                  "window_s", "input_speed_rpm", "input_torque_nm", "output_speed_rpm", "output_torque_nm",
-                  "oil_temp_c", "oil_temp_min_c", "oil_temp_max_c")
+SUMMARY_FIELDS = (
+    "file",
+    "status",
+    "reason",
+    "flags",
+    "sha256",
+    "n_samples",
+    "duration_s",
+    "settle_time_s",
+    "window_s",
+    "input_speed_rpm",
+    "input_torque_nm",
+    "output_speed_rpm",
+    "output_torque_nm",
+    "oil_temp_c",
+    "oil_temp_min_c",
+    "oil_temp_max_c",
+)
 
 
 def summarise_run(job: RunJob) -> tuple:
@@ -68,8 +83,12 @@ def _check_magnitudes(path: Path, ch: dict[str, np.ndarray], limits: dict[str, f
         if bad.any():
             k = int(np.argmax(bad))
             unit = {"_nm": "N·m", "rpm": "r/min", "_c": "°C"}.get(name[-3:], "")
-            raise InputError(path, f"implausible: {name} = {a[k]:.4g} {unit} at t = {ch['time_s'][k]:g} s is beyond the "
-                                   f"rig's declared range ±{limit:g} {unit} ({int(bad.sum())} sample(s))", channel=name)
+            raise InputError(
+                path,
+                f"implausible: {name} = {a[k]:.4g} {unit} at t = {ch['time_s'][k]:g} s is beyond the "
+                f"rig's declared range ±{limit:g} {unit} ({int(bad.sum())} sample(s))",
+                channel=name,
+            )
 
 
 def _window_stats(ch: dict[str, np.ndarray], job: RunJob, flags: list[str]) -> dict:
@@ -84,8 +103,11 @@ def _window_stats(ch: dict[str, np.ndarray], job: RunJob, flags: list[str]) -> d
     settle_s = float(t[start] - t[0]) if start < len(t) else float(t[-1] - t[0])
     window_s = float(t[-1] - t[start]) + 1.0 / job.sample_rate_hz if start < len(t) else 0.0
     if window_s < rule.min_window_s:
-        raise InputError(path, f"never steady: the steady window is {window_s:.1f} s after a {settle_s:.1f} s "
-                               f"transient (at least {rule.min_window_s:g} s needed)")
+        raise InputError(
+            path,
+            f"never steady: the steady window is {window_s:.1f} s after a {settle_s:.1f} s "
+            f"transient (at least {rule.min_window_s:g} s needed)",
+        )
     if settle_s > rule.max_settle_s:
         flags = [*flags, "transient"]
     w = x[start:]
@@ -98,12 +120,19 @@ def _window_stats(ch: dict[str, np.ndarray], job: RunJob, flags: list[str]) -> d
         out[c] = float(means[names.index(c)]) if c in names else np.nan
     if "oil_temp_c" in ch:
         oil = ch["oil_temp_c"][start:]
-        out["oil_temp_c"], out["oil_temp_min_c"], out["oil_temp_max_c"] = float(oil.mean()), float(oil.min()), float(oil.max())
+        out["oil_temp_c"], out["oil_temp_min_c"], out["oil_temp_max_c"] = (
+            float(oil.mean()),
+            float(oil.min()),
+            float(oil.max()),
+        )
         lo, hi = job.oil_setpoint_c - job.oil_tolerance_c, job.oil_setpoint_c + job.oil_tolerance_c
         if not lo <= out["oil_temp_c"] <= hi:
-            raise InputError(path, f"oil temperature out of tolerance: mean {out['oil_temp_c']:.2f} °C in the steady "
-                                   f"window, campaign allows {job.oil_setpoint_c:g} ± {job.oil_tolerance_c:g} °C",
-                             channel="oil_temp_c")
+            raise InputError(
+                path,
+                f"oil temperature out of tolerance: mean {out['oil_temp_c']:.2f} °C in the steady "
+                f"window, campaign allows {job.oil_setpoint_c:g} ± {job.oil_tolerance_c:g} °C",
+                channel="oil_temp_c",
+            )
         if out["oil_temp_min_c"] < lo or out["oil_temp_max_c"] > hi:
             flags = [*flags, "oil_out_of_tolerance"]
     else:

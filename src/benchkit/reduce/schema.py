@@ -42,17 +42,35 @@ POINT_COLUMNS: list[tuple[str, str, str]] = [
     ("torque_loss_ci95_high_nm", "float64", "95 % confidence interval of the mean (Student t), high [N·m]"),
     ("torque_loss_lower_nm", "float64", "T_H,loss with the larger equipment-loss curve (lower bound) [N·m]"),
     ("torque_loss_upper_nm", "float64", "T_H,loss with the smaller equipment-loss curve (upper bound) [N·m]"),
-    ("torque_loss_lower_u95_nm", "float64", "lower bound less the expanded uncertainty of the mean (repeatability, input equipment, sensors), k = 2 "
-     "[N·m]"),
-    ("torque_loss_upper_u95_nm", "float64", "upper bound plus the expanded uncertainty of the mean (repeatability, input equipment, sensors), k = 2 "
-     "[N·m]"),
-    ("torque_loss_u_repeat_nm", "float64", "standard uncertainty part: repeatability, s_pooled/sqrt(n), s pooled over the torques of the ratio and "
-     "speed [N·m]"),
-    ("torque_loss_u_equipment_nm", "float64", "part: output-equipment loss, the fitted central curve's uncertainty (bound half-width/sqrt(3) where "
-     "the campaign has no equipment runs) [N·m]"),
+    (
+        "torque_loss_lower_u95_nm",
+        "float64",
+        "lower bound less the expanded uncertainty of the mean (repeatability, input equipment, sensors), k = 2 [N·m]",
+    ),
+    (
+        "torque_loss_upper_u95_nm",
+        "float64",
+        "upper bound plus the expanded uncertainty of the mean (repeatability, input equipment, sensors), k = 2 [N·m]",
+    ),
+    (
+        "torque_loss_u_repeat_nm",
+        "float64",
+        "standard uncertainty part: repeatability, s_pooled/sqrt(n), s pooled over the torques of the ratio and "
+        "speed [N·m]",
+    ),
+    (
+        "torque_loss_u_equipment_nm",
+        "float64",
+        "part: output-equipment loss, the fitted central curve's uncertainty (bound half-width/sqrt(3) where "
+        "the campaign has no equipment runs) [N·m]",
+    ),
     ("torque_loss_u_input_equipment_nm", "float64", "part: input-equipment loss, its s/sqrt(n) [N·m]"),
-    ("torque_loss_u_sensor_nm", "float64", "part: torque-sensor accuracy class as a gain tolerance, T_H,in sqrt(u_in² + (eta u_out)²), u = "
-     "class/sqrt(3) [N·m]"),
+    (
+        "torque_loss_u_sensor_nm",
+        "float64",
+        "part: torque-sensor accuracy class as a gain tolerance, T_H,in sqrt(u_in² + (eta u_out)²), u = "
+        "class/sqrt(3) [N·m]",
+    ),
     ("torque_loss_u_combined_nm", "float64", "combined standard uncertainty (root sum of squares) [N·m]"),
     ("torque_loss_u95_nm", "float64", "expanded uncertainty, k = 2 (about 95 %) [N·m]"),
     ("efficiency", "float64", "eta_H,act (Eq. 42), mean of repeats, central curve [-]"),

@@ -58,6 +58,8 @@ def steadiness_problem(names: list[str], w: np.ndarray, rule: SteadyRule) -> tup
         if abs(m1[k] - m0[k]) > drift_limit[k]:
             return name, f"{name} drifts by {m1[k] - m0[k]:+.3g} over the steady window (limit {drift_limit[k]:.3g})"
         if sd[k] > fluct_limit[k]:
-            return name, (f"{name} fluctuates: standard deviation {sd[k]:.3g} (limit {fluct_limit[k]:.3g}, "
-                          f"{rule.max_cv:.0%} of the mean)")
+            return name, (
+                f"{name} fluctuates: standard deviation {sd[k]:.3g} (limit {fluct_limit[k]:.3g}, "
+                f"{rule.max_cv:.0%} of the mean)"
+            )
     return None

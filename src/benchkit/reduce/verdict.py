@@ -32,8 +32,7 @@ class Verdict:
         return asdict(self)
 
 
-def exclusion_verdict(res: CampaignResult, max_excluded_pct: float = MAX_EXCLUDED_PCT,
-                      strict: bool = False) -> Verdict:
+def exclusion_verdict(res: CampaignResult, max_excluded_pct: float = MAX_EXCLUDED_PCT, strict: bool = False) -> Verdict:
     """Whether ``res`` lost more than ``max_excluded_pct`` of its runs (``strict``: any) [%]."""
     listed = max(res.n_runs_listed, 1)
     pct = 100.0 * res.n_excluded / listed
@@ -41,11 +40,15 @@ def exclusion_verdict(res: CampaignResult, max_excluded_pct: float = MAX_EXCLUDE
     over = res.n_excluded > 0 and pct > limit
     rule = "--strict allows none" if strict else f"the limit is {limit:g} % (--max-excluded)"
     if over:
-        msg = (f"[{res.campaign}] lost {res.n_excluded} of {res.n_runs_listed} runs ({pct:.1f} %); {rule}: "
-               "fix the files listed above (or their channel map) and reduce again")
+        msg = (
+            f"[{res.campaign}] lost {res.n_excluded} of {res.n_runs_listed} runs ({pct:.1f} %); {rule}: "
+            "fix the files listed above (or their channel map) and reduce again"
+        )
     elif res.n_excluded:
-        msg = (f"[{res.campaign}] {res.n_excluded} of {res.n_runs_listed} runs excluded ({pct:.1f} %; {rule}): "
-               "the points listed above lost repeats")
+        msg = (
+            f"[{res.campaign}] {res.n_excluded} of {res.n_runs_listed} runs excluded ({pct:.1f} %; {rule}): "
+            "the points listed above lost repeats"
+        )
     else:
         msg = ""
     return Verdict(res.campaign, res.n_runs_listed, res.n_excluded, round(pct, 3), limit, over, msg)

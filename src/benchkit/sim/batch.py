@@ -25,18 +25,49 @@ from benchkit.sim.loop import AUDIT, IMPLEMENTATIONS, MAX_DT_S, audit_from_kerne
 from benchkit.sim.model import CvtLoss, Driveline
 
 #: what may vary per variant, with the base value each defaults to (None: the driveline's)
-BATCH_PARAMETERS = {"mass_kg": None, "final_drive_ratio": None, "ratio_min": None, "ratio_max": None,
-                    "loss_blend": 0.0, "schedule_speed_scale": 1.0, "road_load_scale": 1.0}
+BATCH_PARAMETERS = {
+    "mass_kg": None,
+    "final_drive_ratio": None,
+    "ratio_min": None,
+    "ratio_max": None,
+    "loss_blend": 0.0,
+    "schedule_speed_scale": 1.0,
+    "road_load_scale": 1.0,
+}
 #: the columns of the result, in order
-BATCH_COLUMNS = (*BATCH_PARAMETERS, "fuel_l", "distance_km", "l_per_100km", "max_abs_deviation_kmh",
-                 "rms_deviation_kmh", "seconds_outside_tolerance", "within_tolerance", *AUDIT,
-                 "engine_work_positive_j", "audit_residual")
+BATCH_COLUMNS = (
+    *BATCH_PARAMETERS,
+    "fuel_l",
+    "distance_km",
+    "l_per_100km",
+    "max_abs_deviation_kmh",
+    "rms_deviation_kmh",
+    "seconds_outside_tolerance",
+    "within_tolerance",
+    *AUDIT,
+    "engine_work_positive_j",
+    "audit_residual",
+)
 
 
-def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_kg=None, final_drive_ratio=None,
-                   loss_blend=None, lower_loss: CvtLoss | None = None, upper_loss: CvtLoss | None = None,
-                   ratio_min=None, ratio_max=None, schedule_speed_scale=None, road_load_scale=None,
-                   dt_s: float = 0.1, threads: int = 1, implementation: str = "compiled") -> pd.DataFrame:
+def simulate_batch(
+    base: Driveline,
+    cycle: Cycle,
+    mode: str = "driver",
+    *,
+    mass_kg=None,
+    final_drive_ratio=None,
+    loss_blend=None,
+    lower_loss: CvtLoss | None = None,
+    upper_loss: CvtLoss | None = None,
+    ratio_min=None,
+    ratio_max=None,
+    schedule_speed_scale=None,
+    road_load_scale=None,
+    dt_s: float = 0.1,
+    threads: int = 1,
+    implementation: str = "compiled",
+) -> pd.DataFrame:
     """Run every variant over ``cycle``; one row per variant, columns :data:`BATCH_COLUMNS`.
 
     Parameters
@@ -64,9 +95,15 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
     m = base
     if implementation not in IMPLEMENTATIONS:
         raise ValueError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}")
-    given = {"mass_kg": mass_kg, "final_drive_ratio": final_drive_ratio, "ratio_min": ratio_min,
-             "ratio_max": ratio_max, "loss_blend": loss_blend, "schedule_speed_scale": schedule_speed_scale,
-             "road_load_scale": road_load_scale}
+    given = {
+        "mass_kg": mass_kg,
+        "final_drive_ratio": final_drive_ratio,
+        "ratio_min": ratio_min,
+        "ratio_max": ratio_max,
+        "loss_blend": loss_blend,
+        "schedule_speed_scale": schedule_speed_scale,
+        "road_load_scale": road_load_scale,
+    }
     nv = max((len(np.atleast_1d(a)) for a in given.values() if a is not None), default=1)
 
     def per_variant(name):
@@ -84,17 +121,38 @@ def simulate_batch(base: Driveline, cycle: Cycle, mode: str = "driver", *, mass_
 
     from benchkit.sim import compiled
 
-    par = np.column_stack([mass, i0, r_lo, r_hi, blend, n_scale, rl_scale * m.road.f0_n,
-                           rl_scale * m.road.f1_n_per_kmh, rl_scale * m.road.f2_n_per_kmh2])
+    par = np.column_stack(
+        [
+            mass,
+            i0,
+            r_lo,
+            r_hi,
+            blend,
+            n_scale,
+            rl_scale * m.road.f0_n,
+            rl_scale * m.road.f1_n_per_kmh,
+            rl_scale * m.road.f2_n_per_kmh2,
+        ]
+    )
     maps = compiled.stacked_tables(m.cvt_loss, lower_loss, upper_loss)
     if maps is None:
-        raise ValueError("simulate_batch needs map lookups on one grid for cvt_loss and the bound maps "
-                         "(benchkit.maps.MapLookup, or benchkit.sim.compiled.tabulate_loss)")
-    out, _, n_steps = compiled.run_compiled(m, cycle, mode, dt_s, par, maps, threads=threads,
-                                            implementation=implementation)
+        raise ValueError(
+            "simulate_batch needs map lookups on one grid for cvt_loss and the bound maps "
+            "(benchkit.maps.MapLookup, or benchkit.sim.compiled.tabulate_loss)"
+        )
+    out, _, n_steps = compiled.run_compiled(
+        m, cycle, mode, dt_s, par, maps, threads=threads, implementation=implementation
+    )
     rows = [_row_from_kernel(o, dt_s, n_steps, m.fuel_density_kg_per_l) for o in out]
-    cols = {"mass_kg": mass, "final_drive_ratio": i0, "ratio_min": r_lo, "ratio_max": r_hi, "loss_blend": blend,
-            "schedule_speed_scale": n_scale, "road_load_scale": rl_scale}
+    cols = {
+        "mass_kg": mass,
+        "final_drive_ratio": i0,
+        "ratio_min": r_lo,
+        "ratio_max": r_hi,
+        "loss_blend": blend,
+        "schedule_speed_scale": n_scale,
+        "road_load_scale": rl_scale,
+    }
     frame = pd.DataFrame(rows)
     for k, vals in cols.items():
         frame[k] = vals
@@ -110,6 +168,10 @@ def _finish(row: dict) -> dict:
 
 def _row_from_kernel(o: np.ndarray, dt_s: float, n_steps: int, rho: float) -> dict:
     a = dict(zip(OUT, o))
-    row = {"fuel_l": a["fuel_g"] / 1000.0 / rho, "distance_km": a["distance_km"],
-           **trace_from_kernel(o, dt_s, n_steps), **audit_from_kernel(o)}
+    row = {
+        "fuel_l": a["fuel_g"] / 1000.0 / rho,
+        "distance_km": a["distance_km"],
+        **trace_from_kernel(o, dt_s, n_steps),
+        **audit_from_kernel(o),
+    }
     return _finish(row)

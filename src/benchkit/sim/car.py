@@ -53,8 +53,11 @@ class CarSpecError(ValueError):
 
 def road_load_from_epa(a_lbf: float, b_lbf_per_mph: float, c_lbf_per_mph2: float) -> RoadLoad:
     """EPA target coefficients A [lbf], B [lbf/mph], C [lbf/mph²] -> F = f0 + f1 u + f2 u² [N], u km/h."""
-    return RoadLoad(f0_n=a_lbf * LBF_N, f1_n_per_kmh=b_lbf_per_mph * LBF_N / MPH_KMH,
-                    f2_n_per_kmh2=c_lbf_per_mph2 * LBF_N / MPH_KMH**2)
+    return RoadLoad(
+        f0_n=a_lbf * LBF_N,
+        f1_n_per_kmh=b_lbf_per_mph * LBF_N / MPH_KMH,
+        f2_n_per_kmh2=c_lbf_per_mph2 * LBF_N / MPH_KMH**2,
+    )
 
 
 def overdrive_ratio(n_v_rpm_per_mph: float, final_drive_ratio: float, wheel_radius_m: float) -> float:
@@ -64,11 +67,21 @@ def overdrive_ratio(n_v_rpm_per_mph: float, final_drive_ratio: float, wheel_radi
 
 #: (lowest, highest) accepted values of the numeric attributes; a value outside is an error
 RANGES = {
-    "mass_kg": (300.0, 5000.0), "rated_power_kw": (10.0, 800.0), "rated_speed_rpm": (2500.0, 12000.0),
-    "displacement_l": (0.5, 8.5), "cylinders": (1, 16), "wheel_radius_m": (0.15, 0.6),
-    "final_drive_ratio": (1.0, 10.0), "ratio_min": (0.2, 3.0), "ratio_max": (0.5, 6.0),
-    "n_v_rpm_per_mph": (10.0, 100.0), "ratio_spread": (2.0, 12.0), "idle_speed_rpm": (400.0, 1500.0),
-    "fuel_cutoff_rpm": (500.0, 3000.0), "fuel_density_kg_per_l": (0.6, 0.9), "stall_k": (50.0, 400.0),
+    "mass_kg": (300.0, 5000.0),
+    "rated_power_kw": (10.0, 800.0),
+    "rated_speed_rpm": (2500.0, 12000.0),
+    "displacement_l": (0.5, 8.5),
+    "cylinders": (1, 16),
+    "wheel_radius_m": (0.15, 0.6),
+    "final_drive_ratio": (1.0, 10.0),
+    "ratio_min": (0.2, 3.0),
+    "ratio_max": (0.5, 6.0),
+    "n_v_rpm_per_mph": (10.0, 100.0),
+    "ratio_spread": (2.0, 12.0),
+    "idle_speed_rpm": (400.0, 1500.0),
+    "fuel_cutoff_rpm": (500.0, 3000.0),
+    "fuel_density_kg_per_l": (0.6, 0.9),
+    "stall_k": (50.0, 400.0),
 }
 
 
@@ -149,7 +162,9 @@ class CarSpec:
         if not self.ratio_min < self.ratio_max:
             raise CarSpecError("ratio_min", self.ratio_min, f"must be below ratio_max {self.ratio_max!r}")
         if not self.tcc_unlock_kmh <= self.tcc_lock_kmh:
-            raise CarSpecError("tcc_unlock_kmh", self.tcc_unlock_kmh, f"must not exceed tcc_lock_kmh {self.tcc_lock_kmh!r}")
+            raise CarSpecError(
+                "tcc_unlock_kmh", self.tcc_unlock_kmh, f"must not exceed tcc_lock_kmh {self.tcc_lock_kmh!r}"
+            )
         for key in ("j_engine_kgm2", "j_cvt_input_kgm2", "j_cvt_output_kgm2", "j_wheel_kgm2"):
             if not getattr(self, key) >= 0:
                 raise CarSpecError(key, getattr(self, key), "expected an inertia >= 0 kg·m²")
@@ -175,19 +190,29 @@ def check_power_for(spec: CarSpec, cycle) -> None:
     rated power times :data:`DRIVELINE_EFFICIENCY_FULL_LOAD` is below the cycle's peak demand."""
     need = required_power_kw(spec, cycle)
     if spec.rated_power_kw * DRIVELINE_EFFICIENCY_FULL_LOAD < need:
-        raise CarSpecError("rated_power_kw", spec.rated_power_kw,
-                           f"cycle '{cycle.name}' needs {need:.1f} kW at the wheels, more than "
-                           f"{100 * DRIVELINE_EFFICIENCY_FULL_LOAD:.0f} % of the rated power")
+        raise CarSpecError(
+            "rated_power_kw",
+            spec.rated_power_kw,
+            f"cycle '{cycle.name}' needs {need:.1f} kW at the wheels, more than "
+            f"{100 * DRIVELINE_EFFICIENCY_FULL_LOAD:.0f} % of the rated power",
+        )
 
 
 def car_engine(spec: CarSpec) -> Engine:
     """The car's engine: the measured one, else the engine model from its attributes."""
     if spec.engine is not None:
         return spec.engine
-    return model_engine(spec.displacement_l, int(spec.cylinders), spec.rated_power_kw,
-                        rated_speed_rpm=spec.rated_speed_rpm, stroke_m=spec.stroke_m,
-                        coefficients=spec.engine_coefficients, accessory=list(spec.accessory),
-                        fuel_cutoff_rpm=spec.fuel_cutoff_rpm, idle_speed_rpm=spec.idle_speed_rpm)
+    return model_engine(
+        spec.displacement_l,
+        int(spec.cylinders),
+        spec.rated_power_kw,
+        rated_speed_rpm=spec.rated_speed_rpm,
+        stroke_m=spec.stroke_m,
+        coefficients=spec.engine_coefficients,
+        accessory=list(spec.accessory),
+        fuel_cutoff_rpm=spec.fuel_cutoff_rpm,
+        idle_speed_rpm=spec.idle_speed_rpm,
+    )
 
 
 def build_car(spec: CarSpec, cvt_loss: CvtLoss, *, cycles=()) -> Driveline:
@@ -203,15 +228,28 @@ def build_car(spec: CarSpec, cvt_loss: CvtLoss, *, cycles=()) -> Driveline:
     engine = car_engine(spec)
     # CarSpec.__post_init__ sets both ends (from n_v_rpm_per_mph) or raises
     assert spec.ratio_min is not None and spec.ratio_max is not None
-    dl = Driveline(name=spec.name, engine=engine, torque_converter=default_torque_converter(spec.stall_k),
-                   road=spec.road_load, cvt_loss=cvt_loss, schedule=_PLACEHOLDER, mass_kg=spec.mass_kg,
-                   wheel_radius_m=spec.wheel_radius_m, final_drive_ratio=spec.final_drive_ratio,
-                   ratio_min=float(spec.ratio_min), ratio_max=float(spec.ratio_max),
-                   j_engine_kgm2=spec.j_engine_kgm2, j_cvt_input_kgm2=spec.j_cvt_input_kgm2,
-                   j_cvt_output_kgm2=spec.j_cvt_output_kgm2, j_wheel_kgm2=spec.j_wheel_kgm2,
-                   n_wheels=spec.n_wheels, tcc_lock_kmh=spec.tcc_lock_kmh, tcc_unlock_kmh=spec.tcc_unlock_kmh,
-                   fuel_density_kg_per_l=spec.fuel_density_kg_per_l,
-                   notes={**spec.notes, "engine": "measured" if spec.engine is not None else "willans-model"})
+    dl = Driveline(
+        name=spec.name,
+        engine=engine,
+        torque_converter=default_torque_converter(spec.stall_k),
+        road=spec.road_load,
+        cvt_loss=cvt_loss,
+        schedule=_PLACEHOLDER,
+        mass_kg=spec.mass_kg,
+        wheel_radius_m=spec.wheel_radius_m,
+        final_drive_ratio=spec.final_drive_ratio,
+        ratio_min=float(spec.ratio_min),
+        ratio_max=float(spec.ratio_max),
+        j_engine_kgm2=spec.j_engine_kgm2,
+        j_cvt_input_kgm2=spec.j_cvt_input_kgm2,
+        j_cvt_output_kgm2=spec.j_cvt_output_kgm2,
+        j_wheel_kgm2=spec.j_wheel_kgm2,
+        n_wheels=spec.n_wheels,
+        tcc_lock_kmh=spec.tcc_lock_kmh,
+        tcc_unlock_kmh=spec.tcc_unlock_kmh,
+        fuel_density_kg_per_l=spec.fuel_density_kg_per_l,
+        notes={**spec.notes, "engine": "measured" if spec.engine is not None else "willans-model"},
+    )
     dl.schedule = spec.schedule if spec.schedule is not None else variogram_for(dl)
     return dl
 

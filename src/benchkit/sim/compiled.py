@@ -32,8 +32,19 @@ from benchkit.sim.model import CvtLoss, Driveline
 if TYPE_CHECKING:
     from benchkit.maps.lookup import LossTables
 
-__all__ = ["PAR", "IMPLEMENTATIONS", "base_parameters", "can_compile", "cycle_inputs", "loss_tables_of",
-           "model_inputs", "run_compiled", "stacked_tables", "tabulate_loss", "warm_up"]
+__all__ = [
+    "PAR",
+    "IMPLEMENTATIONS",
+    "base_parameters",
+    "can_compile",
+    "cycle_inputs",
+    "loss_tables_of",
+    "model_inputs",
+    "run_compiled",
+    "stacked_tables",
+    "tabulate_loss",
+    "warm_up",
+]
 
 #: how the kernel runs: compiled by numba, or the same source as plain Python
 IMPLEMENTATIONS = ("compiled", "python")
@@ -76,8 +87,11 @@ class TabulatedLoss:
 
         t = self._tables
         L, s, k = t.loss_nm[None], t.slope_hi[None], t.k_lo[None]
-        f = np.vectorize(lambda a, b, c: map_loss_nm(0, t.speeds_rpm, t.edges_rpm, t.ratios, t.torques_nm, L, s, k,
-                                                     0.0, float(a), float(b), float(c)))
+        f = np.vectorize(
+            lambda a, b, c: map_loss_nm(
+                0, t.speeds_rpm, t.edges_rpm, t.ratios, t.torques_nm, L, s, k, 0.0, float(a), float(b), float(c)
+            )
+        )
         out = f(ratio, input_speed_rpm, input_torque_nm)
         return float(out) if np.ndim(out) == 0 else out
 
@@ -86,9 +100,12 @@ class TabulatedLoss:
 _TABULATE_TORQUES_NM = tuple(float(t) for t in range(20, 201, 20))
 
 
-def tabulate_loss(fn: CvtLoss, ratios=(0.378, 0.7, 1.05, 1.5, 2.631),
-                  speeds_rpm=(1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
-                  torques_nm=_TABULATE_TORQUES_NM) -> CvtLoss:
+def tabulate_loss(
+    fn: CvtLoss,
+    ratios=(0.378, 0.7, 1.05, 1.5, 2.631),
+    speeds_rpm=(1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
+    torques_nm=_TABULATE_TORQUES_NM,
+) -> CvtLoss:
     """``fn(ratio, speed_rpm, torque_nm)`` as a map lookup the kernel can run (default grid: the
     paper's test matrix); returns the lookup's ``torque_loss_nm``."""
     return TabulatedLoss(fn, ratios, speeds_rpm, torques_nm).torque_loss_nm
@@ -105,14 +122,24 @@ def stacked_tables(mean: CvtLoss, lower: CvtLoss | None = None, upper: CvtLoss |
     tabs = [t if t is not None else first for t in found]
     m = tabs[0]
     for t in tabs[1:]:
-        same = (t.speed_rule == m.speed_rule and t.loss_nm.shape == m.loss_nm.shape
-                and all(np.array_equal(getattr(t, a), getattr(m, a)) for a in ("speeds_rpm", "ratios", "torques_nm")))
+        same = (
+            t.speed_rule == m.speed_rule
+            and t.loss_nm.shape == m.loss_nm.shape
+            and all(np.array_equal(getattr(t, a), getattr(m, a)) for a in ("speeds_rpm", "ratios", "torques_nm"))
+        )
         if not same:
             return None
     c = np.ascontiguousarray
-    return (int(m.speed_rule), c(m.speeds_rpm, dtype=float), c(m.edges_rpm, dtype=float), c(m.ratios, dtype=float),
-            c(m.torques_nm, dtype=float), c(np.stack([t.loss_nm for t in tabs]), dtype=float),
-            c(np.stack([t.slope_hi for t in tabs]), dtype=float), c(np.stack([t.k_lo for t in tabs]), dtype=float))
+    return (
+        int(m.speed_rule),
+        c(m.speeds_rpm, dtype=float),
+        c(m.edges_rpm, dtype=float),
+        c(m.ratios, dtype=float),
+        c(m.torques_nm, dtype=float),
+        c(np.stack([t.loss_nm for t in tabs]), dtype=float),
+        c(np.stack([t.slope_hi for t in tabs]), dtype=float),
+        c(np.stack([t.k_lo for t in tabs]), dtype=float),
+    )
 
 
 def can_compile(model: Driveline) -> bool:
@@ -123,9 +150,11 @@ def can_compile(model: Driveline) -> bool:
 def _require_tables(model: Driveline):
     maps = stacked_tables(model.cvt_loss)
     if maps is None:
-        raise ValueError(f"driveline {model.name!r}: its CVT loss is not a map lookup; give a "
-                         "benchkit.maps.MapLookup's torque_loss_nm, or wrap a loss function with "
-                         "benchkit.sim.compiled.tabulate_loss")
+        raise ValueError(
+            f"driveline {model.name!r}: its CVT loss is not a map lookup; give a "
+            "benchkit.maps.MapLookup's torque_loss_nm, or wrap a loss function with "
+            "benchkit.sim.compiled.tabulate_loss"
+        )
     return maps
 
 
@@ -146,26 +175,62 @@ def model_inputs(m: Driveline, mode: str) -> tuple:
     a = np.asarray(e.accessory, dtype=float)
     f = np.ascontiguousarray
     st = m.standstill
-    veh = VehicleIn(float(m.wheel_radius_m), float(m.j_cvt_output_kgm2), float(m.n_wheels), float(m.j_wheel_kgm2),
-                    float(m.j_engine_kgm2), float(m.j_cvt_input_kgm2), float(m.tcc_lock_kmh), float(m.tcc_unlock_kmh),
-                    float(m.ratio_rate_per_s), float(m.ratio_time_constant_s), float(m.throttle_filter_s),
-                    float(m.peak_power_w()), float(m.peak_torque_nm()),
-                    float(m.fuel_density_kg_per_l), 1.0 if st.mode == "neutral" else 0.0, float(st.drag_torque_nm))
+    veh = VehicleIn(
+        float(m.wheel_radius_m),
+        float(m.j_cvt_output_kgm2),
+        float(m.n_wheels),
+        float(m.j_wheel_kgm2),
+        float(m.j_engine_kgm2),
+        float(m.j_cvt_input_kgm2),
+        float(m.tcc_lock_kmh),
+        float(m.tcc_unlock_kmh),
+        float(m.ratio_rate_per_s),
+        float(m.ratio_time_constant_s),
+        float(m.throttle_filter_s),
+        float(m.peak_power_w()),
+        float(m.peak_torque_nm()),
+        float(m.fuel_density_kg_per_l),
+        1.0 if st.mode == "neutral" else 0.0,
+        float(st.drag_torque_nm),
+    )
     drv = DriverIn(float(p.kp_per_s), float(p.ki_per_s2), float(p.integral_limit_mps_s), float(p.force_rate_n_per_s))
-    eng = EngineIn(*e.throttle_table(), f(a[:, 0]), f(a[:, 1]), f(e.fuel_speeds_rpm, dtype=float), f(e.fuel_torques_nm, dtype=float),
-                   f(e.fuel_g_per_s, dtype=float), float(e.fuel_cutoff_rpm), float(e.idle_speed_rpm),
-                   float(e.max_speed_rpm))
+    eng = EngineIn(
+        *e.throttle_table(),
+        f(a[:, 0]),
+        f(a[:, 1]),
+        f(e.fuel_speeds_rpm, dtype=float),
+        f(e.fuel_torques_nm, dtype=float),
+        f(e.fuel_g_per_s, dtype=float),
+        float(e.fuel_cutoff_rpm),
+        float(e.idle_speed_rpm),
+        float(e.max_speed_rpm),
+    )
     tcv = ConverterIn(f(tc.speed_ratio, dtype=float), f(tc.pump_coeff, dtype=float), f(tc.torque_ratio, dtype=float))
-    sch = ScheduleIn(f(s.vehicle_speeds_kmh, dtype=float), f(s.throttles_pct, dtype=float),
-                     f(s.input_speed_rpm, dtype=float), s.axis == "pedal_pct")
+    sch = ScheduleIn(
+        f(s.vehicle_speeds_kmh, dtype=float),
+        f(s.throttles_pct, dtype=float),
+        f(s.input_speed_rpm, dtype=float),
+        s.axis == "pedal_pct",
+    )
     o = m.oil
     if o is None:
         oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0, 0.0, 0.0)
     else:
-        oil = OilIn(1.0, float(o.initial_c), float(o.heat_capacity_j_per_k), float(o.warmer_w_per_k),
-                    float(o.coolant_c), float(o.cooler_w_per_k), float(o.cooler_open_w_per_k), float(o.thermostat_c),
-                    float(o.ambient_c), float(m.oil_loss_per_k), float(m.oil_loss_ref_c),
-                    physics.OIL_LAWS[m.oil_loss_law], float(o.cooler_w_per_k_per_kmh))
+        oil = OilIn(
+            1.0,
+            float(o.initial_c),
+            float(o.heat_capacity_j_per_k),
+            float(o.warmer_w_per_k),
+            float(o.coolant_c),
+            float(o.cooler_w_per_k),
+            float(o.cooler_open_w_per_k),
+            float(o.thermostat_c),
+            float(o.ambient_c),
+            float(m.oil_loss_per_k),
+            float(m.oil_loss_ref_c),
+            physics.OIL_LAWS[m.oil_loss_law],
+            float(o.cooler_w_per_k_per_kmh),
+        )
     return veh, drv, eng, tcv, sch, oil
 
 
@@ -176,8 +241,17 @@ def map_input(maps: tuple, interp_weight: float = 0.0) -> MapIn:
 
 def base_parameters(m: Driveline, nv: int = 1) -> np.ndarray:
     """The (nv, len(PAR)) parameter matrix of ``nv`` copies of the driveline ``m``."""
-    row = [m.mass_kg, m.final_drive_ratio, m.ratio_min, m.ratio_max, 0.0, 1.0, m.road.f0_n, m.road.f1_n_per_kmh,
-           m.road.f2_n_per_kmh2]
+    row = [
+        m.mass_kg,
+        m.final_drive_ratio,
+        m.ratio_min,
+        m.ratio_max,
+        0.0,
+        1.0,
+        m.road.f0_n,
+        m.road.f1_n_per_kmh,
+        m.road.f2_n_per_kmh2,
+    ]
     return np.tile(np.asarray(row, dtype=float), (nv, 1))
 
 
@@ -211,9 +285,17 @@ def _kernel(implementation: str):
     return kernel
 
 
-def run_compiled(m: Driveline, cycle: Cycle, mode: str, dt_s: float, par: np.ndarray | None = None,
-                 maps: tuple | None = None, record: bool = False, threads: int = 1,
-                 implementation: str = "compiled"):
+def run_compiled(
+    m: Driveline,
+    cycle: Cycle,
+    mode: str,
+    dt_s: float,
+    par: np.ndarray | None = None,
+    maps: tuple | None = None,
+    record: bool = False,
+    threads: int = 1,
+    implementation: str = "compiled",
+):
     """Run the kernel; returns ``(out, series, n_steps)`` (see ``kernel.run_variants``).
 
     ``par`` defaults to the driveline itself (one variant), ``maps`` to its loss map.
@@ -257,11 +339,31 @@ def warm_up() -> None:
     drv = DriverIn(0.8, 0.08, 3.0, math.inf)
     ax = np.array([0.0, 6000.0])
     cyc = CycleIn(0.1, z1, z1, z1, z1, z1 - 2.0, z1 + 2.0)
-    eng = EngineIn(ax, np.array([0.0, 100.0]), np.array([[-10.0, 100.0], [-30.0, 150.0]]), ax, np.array([4.0, 10.0]), ax,
-                   np.array([0.0, 100.0]), grid, 1100.0, 750.0, 6000.0)
+    eng = EngineIn(
+        ax,
+        np.array([0.0, 100.0]),
+        np.array([[-10.0, 100.0], [-30.0, 150.0]]),
+        ax,
+        np.array([4.0, 10.0]),
+        ax,
+        np.array([0.0, 100.0]),
+        grid,
+        1100.0,
+        750.0,
+        6000.0,
+    )
     tc = ConverterIn(np.array([0.0, 1.0]), np.array([1e-4, 0.0]), np.array([2.0, 1.0]))
     sch = ScheduleIn(np.array([0.0, 100.0]), np.array([0.0, 100.0]), grid * 1500.0, False)
-    mp = MapIn(0, np.array([2000.0]), np.zeros(0), np.array([0.5, 2.5]), np.array([10.0, 100.0]),
-               np.ones((3, 1, 2, 2)), np.zeros((3, 1, 2)), np.full((3, 1, 2), 0.1), 0.0)
+    mp = MapIn(
+        0,
+        np.array([2000.0]),
+        np.zeros(0),
+        np.array([0.5, 2.5]),
+        np.array([10.0, 100.0]),
+        np.ones((3, 1, 2, 2)),
+        np.zeros((3, 1, 2)),
+        np.full((3, 1, 2), 0.1),
+        0.0,
+    )
     oil = OilIn(0.0, math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 80.0, 0.0, 0.0)
     kernel.run_variants(par, veh, drv, cyc, eng, tc, sch, mp, oil, True)

@@ -53,7 +53,6 @@ __all__ = [
 ]
 
 
-
 def _manifest() -> dict:
     import json
 
@@ -123,8 +122,10 @@ class Cycle:
         v = _frozen_array(self.speed_kmh, "speed_kmh")
         g = _frozen_array(np.zeros_like(t) if self.grade is None else self.grade, "grade")
         if not (len(t) == len(v) == len(g)):
-            raise ValueError(f"cycle '{self.name}': time_s, speed_kmh and grade have lengths "
-                             f"{len(t)}, {len(v)}, {len(g)}; they must be equal")
+            raise ValueError(
+                f"cycle '{self.name}': time_s, speed_kmh and grade have lengths "
+                f"{len(t)}, {len(v)}, {len(g)}; they must be equal"
+            )
         if len(t) < 2:
             raise ValueError(f"cycle '{self.name}': needs at least 2 samples, got {len(t)}")
         for what, arr in (("time_s", t), ("speed_kmh", v), ("grade", g)):
@@ -132,8 +133,7 @@ class Cycle:
                 raise ValueError(f"cycle '{self.name}': {what} has non-finite values")
         if (np.diff(t) <= 0).any():
             k = int(np.argmax(np.diff(t) <= 0))
-            raise ValueError(f"cycle '{self.name}': time_s is not strictly increasing "
-                             f"({t[k]:g} then {t[k + 1]:g} s)")
+            raise ValueError(f"cycle '{self.name}': time_s is not strictly increasing ({t[k]:g} then {t[k + 1]:g} s)")
         if (v < 0).any():
             k = int(np.argmax(v < 0))
             raise ValueError(f"cycle '{self.name}': negative speed {v[k]:g} km/h at {t[k]:g} s")
@@ -141,8 +141,10 @@ class Cycle:
         for pname, (a, b) in dict(self.phases).items():
             a, b = float(a), float(b)
             if not (t[0] - _TIME_TOL_S <= a < b <= t[-1] + _TIME_TOL_S):
-                raise ValueError(f"cycle '{self.name}': phase '{pname}' ({a:g}..{b:g} s) is not a "
-                                 f"non-empty span inside the cycle ({t[0]:g}..{t[-1]:g} s)")
+                raise ValueError(
+                    f"cycle '{self.name}': phase '{pname}' ({a:g}..{b:g} s) is not a "
+                    f"non-empty span inside the cycle ({t[0]:g}..{t[-1]:g} s)"
+                )
             phases[pname] = (a, b)
         object.__setattr__(self, "time_s", t)
         object.__setattr__(self, "speed_kmh", v)
@@ -150,9 +152,11 @@ class Cycle:
         object.__setattr__(self, "phases", phases)
 
     def __repr__(self) -> str:
-        return (f"Cycle(name={self.name!r}, duration_s={self.duration_s:g}, "
-                f"distance_km={self.distance_km:.3f}, samples={len(self.time_s)}, "
-                f"phases={list(self.phases)})")
+        return (
+            f"Cycle(name={self.name!r}, duration_s={self.duration_s:g}, "
+            f"distance_km={self.distance_km:.3f}, samples={len(self.time_s)}, "
+            f"phases={list(self.phases)})"
+        )
 
     # -- summary values ------------------------------------------------------------------
 
@@ -182,8 +186,7 @@ class Cycle:
         t0, t1 = self.time_s[0], self.time_s[-1]
         bad = ~((t >= t0 - _TIME_TOL_S) & (t <= t1 + _TIME_TOL_S))
         if bad.any():
-            raise ValueError(f"cycle '{self.name}': time {t[bad].flat[0]:g} s is outside the cycle "
-                             f"({t0:g}..{t1:g} s)")
+            raise ValueError(f"cycle '{self.name}': time {t[bad].flat[0]:g} s is outside the cycle ({t0:g}..{t1:g} s)")
 
     def speed_at(self, t_s):
         """Speed [km/h] at time(s) ``t_s`` [s], linear between samples.
@@ -259,11 +262,19 @@ class Cycle:
         tt = np.concatenate(([a], t[inner], [b]))
         vv = np.interp(tt, t, self.speed_kmh)
         gg = np.interp(tt, t, self.grade)
-        phases = {p: (s - a, e - a) for p, (s, e) in self.phases.items()
-                  if s >= a - _TIME_TOL_S and e <= b + _TIME_TOL_S and (s, e) != (a, b)}
-        return Cycle(name=name or f"{self.name}[{a:g}..{b:g}]", time_s=tt - a, speed_kmh=vv,
-                     grade=gg, phases=phases,
-                     source=f"{self.source} ({a:g}..{b:g} s of '{self.name}')".strip())
+        phases = {
+            p: (s - a, e - a)
+            for p, (s, e) in self.phases.items()
+            if s >= a - _TIME_TOL_S and e <= b + _TIME_TOL_S and (s, e) != (a, b)
+        }
+        return Cycle(
+            name=name or f"{self.name}[{a:g}..{b:g}]",
+            time_s=tt - a,
+            speed_kmh=vv,
+            grade=gg,
+            phases=phases,
+            source=f"{self.source} ({a:g}..{b:g} s of '{self.name}')".strip(),
+        )
 
     def phase(self, name: str) -> Cycle:
         """One named phase (bag) as a cycle of its own, re-timed to start at 0 s.
@@ -319,8 +330,12 @@ class Cycle:
         tt = tt[tt < t1 - 1e-9 * max(1.0, dt)]
         tt = np.append(tt, t1)
         assert self.grade is not None, _GRADE_SET
-        return replace(self, time_s=tt, speed_kmh=np.interp(tt, self.time_s, self.speed_kmh),
-                       grade=np.interp(tt, self.time_s, self.grade))
+        return replace(
+            self,
+            time_s=tt,
+            speed_kmh=np.interp(tt, self.time_s, self.speed_kmh),
+            grade=np.interp(tt, self.time_s, self.grade),
+        )
 
 
 def _concat(name: str, parts: list[tuple[Cycle, str | None]], source: str) -> Cycle:
@@ -339,20 +354,26 @@ def _concat(name: str, parts: list[tuple[Cycle, str | None]], source: str) -> Cy
         assert g is not None, _GRADE_SET
         if i > 0:
             if not (math.isclose(v[0], vs[-1][-1]) and math.isclose(g[0], gs[-1][-1])):
-                raise ValueError(f"cannot join '{c.name}' to the previous part: speed "
-                                 f"{v[0]:g} vs {vs[-1][-1]:g} km/h at the seam")
+                raise ValueError(
+                    f"cannot join '{c.name}' to the previous part: speed {v[0]:g} vs {vs[-1][-1]:g} km/h at the seam"
+                )
             t, v, g = t[1:], v[1:], g[1:]
         if pname is None:
-            phases.update({p: (s - c.time_s[0] + offset, e - c.time_s[0] + offset)
-                           for p, (s, e) in c.phases.items()})
+            phases.update({p: (s - c.time_s[0] + offset, e - c.time_s[0] + offset) for p, (s, e) in c.phases.items()})
         else:
             phases[pname] = (offset, offset + c.duration_s)
         ts.append(t)
         vs.append(v)
         gs.append(g)
         offset += c.duration_s
-    return Cycle(name=name, time_s=np.concatenate(ts), speed_kmh=np.concatenate(vs),
-                 grade=np.concatenate(gs), phases=phases, source=source)
+    return Cycle(
+        name=name,
+        time_s=np.concatenate(ts),
+        speed_kmh=np.concatenate(vs),
+        grade=np.concatenate(gs),
+        phases=phases,
+        source=source,
+    )
 
 
 # -- user CSV ------------------------------------------------------------------------------
@@ -469,9 +490,11 @@ def get_cycle(name: str | Path) -> Cycle:
     m = _CONST_RE.fullmatch(key)
     if m:
         return _constant(int(m.group(1)))
-    raise ValueError(f"unknown driving cycle '{name}'; available: {', '.join(list_cycles())}, "
-                     f"const<v> for a constant v km/h (integer, e.g. const80), or the path of a "
-                     f".csv file with time_s and speed_kmh or speed_mps")
+    raise ValueError(
+        f"unknown driving cycle '{name}'; available: {', '.join(list_cycles())}, "
+        f"const<v> for a constant v km/h (integer, e.g. const80), or the path of a "
+        f".csv file with time_s and speed_kmh or speed_mps"
+    )
 
 
 # -- bundled cycles ------------------------------------------------------------------------
@@ -483,8 +506,10 @@ def _data_file(name: str):
     """A bundled cycle file, found without needing an ``__init__.py`` in ``data/cycles``."""
     res = resources.files("benchkit.data") / "cycles" / name
     if not res.is_file():
-        raise FileNotFoundError(f"bundled cycle file benchkit/data/cycles/{name} is missing: the "
-                                f"package was installed without its data/cycles package data")
+        raise FileNotFoundError(
+            f"bundled cycle file benchkit/data/cycles/{name} is missing: the "
+            f"package was installed without its data/cycles package data"
+        )
     return res
 
 
@@ -523,8 +548,13 @@ def _from_manifest(name: str, entry: dict) -> Cycle:
         parent, phase = entry["phase_of"]
         return replace(get_cycle(parent).phase(phase), name=name)
     if "concat" in entry:
-        parts = [(get_cycle(p[0]) if len(p) == 2 and p[1] is None else get_cycle(p[0]).phase(p[1]),
-                  p[-1] if len(p) == 3 else None) for p in entry["concat"]]
+        parts = [
+            (
+                get_cycle(p[0]) if len(p) == 2 and p[1] is None else get_cycle(p[0]).phase(p[1]),
+                p[-1] if len(p) == 3 else None,
+            )
+            for p in entry["concat"]
+        ]
         src = entry["source"].format(udds_source=get_cycle("udds").source)
         return _concat(name, parts, source=src)
     file = entry["file"]
@@ -535,8 +565,9 @@ def _from_manifest(name: str, entry: dict) -> Cycle:
         for pname, prefix in entry["phases_from_segments"].items():
             hit = [span for seg, span in spans.items() if seg.upper().startswith(prefix.upper())]
             phases[pname] = (min(a for a, _ in hit), max(b for _, b in hit))
-        return Cycle(name=name, time_s=t, speed_kmh=np.interp(t, bt, bv), phases=phases,
-                     source=entry["source"].format(file=file))
+        return Cycle(
+            name=name, time_s=t, speed_kmh=np.interp(t, bt, bv), phases=phases, source=entry["source"].format(file=file)
+        )
     phases = {p: (float(a), float(b)) for p, (a, b) in entry.get("phases", {}).items()}
     return replace(_fastsim(file), name=name, phases=phases)
 
@@ -555,8 +586,12 @@ WLTC_3B_PHASES = {p: (float(a), float(b)) for p, (a, b) in _MANIFEST["cycles"]["
 def _constant(speed_kmh: int) -> Cycle:
     """Constant ``speed_kmh`` for :data:`CONST_DURATION_S`, already at speed at 0 s, 1 Hz."""
     t = np.arange(0.0, CONST_DURATION_S + 0.5, 1.0)
-    return Cycle(name=f"const{speed_kmh}", time_s=t, speed_kmh=np.full_like(t, float(speed_kmh)),
-                 source=_MANIFEST["constant"]["source"].format(speed=speed_kmh, duration=CONST_DURATION_S))
+    return Cycle(
+        name=f"const{speed_kmh}",
+        time_s=t,
+        speed_kmh=np.full_like(t, float(speed_kmh)),
+        source=_MANIFEST["constant"]["source"].format(speed=speed_kmh, duration=CONST_DURATION_S),
+    )
 
 
 def _constant_builder(speed_kmh: int) -> Callable[[], Cycle]:

@@ -49,13 +49,32 @@ class Driver:
     last_force_n: float = 0.0
     _first: bool = field(default=True, repr=False)
 
-    def force(self, v_mps: float, v_ref_now: float, v_ref_ahead: float, a_ref: float, ff_force_n: float,
-              m_eff_kg: float, dt: float) -> float:
+    def force(
+        self,
+        v_mps: float,
+        v_ref_now: float,
+        v_ref_ahead: float,
+        a_ref: float,
+        ff_force_n: float,
+        m_eff_kg: float,
+        dt: float,
+    ) -> float:
         """Demanded wheel force [N] for this step."""
         p = self.params
         f, self.integral, self.last_force_n = python(physics.driver_force_n)(
-            p.kp_per_s, p.ki_per_s2, p.integral_limit_mps_s, float(p.force_rate_n_per_s), self.integral,
-            self.last_force_n, self._first, float(v_mps), float(v_ref_now), float(v_ref_ahead), float(ff_force_n),
-            float(m_eff_kg), float(dt))
+            p.kp_per_s,
+            p.ki_per_s2,
+            p.integral_limit_mps_s,
+            float(p.force_rate_n_per_s),
+            self.integral,
+            self.last_force_n,
+            self._first,
+            float(v_mps),
+            float(v_ref_now),
+            float(v_ref_ahead),
+            float(ff_force_n),
+            float(m_eff_kg),
+            float(dt),
+        )
         self._first = False
         return float(f)

@@ -62,17 +62,27 @@ class Engine:
         if self.throttle_map is not None:
             n, a, z = self.throttle_map
             return f(n, dtype=float), f(a, dtype=float), f(z, dtype=float)
-        return (f(self.speeds_rpm, dtype=float), np.array([0.0, 100.0]),
-                f(np.column_stack([self.motoring_torque_nm, self.max_torque_nm]), dtype=float))
+        return (
+            f(self.speeds_rpm, dtype=float),
+            np.array([0.0, 100.0]),
+            f(np.column_stack([self.motoring_torque_nm, self.max_torque_nm]), dtype=float),
+        )
 
     @cached_property
     def _tables(self):
         a = np.asarray(self.accessory, dtype=float).reshape(-1, 2)
         f = np.ascontiguousarray
-        return (f(self.speeds_rpm, dtype=float), f(self.max_torque_nm, dtype=float),
-                f(self.motoring_torque_nm, dtype=float), f(a[:, 0]), f(a[:, 1]),
-                f(self.fuel_speeds_rpm, dtype=float), f(self.fuel_torques_nm, dtype=float),
-                f(self.fuel_g_per_s, dtype=float), self.throttle_table())
+        return (
+            f(self.speeds_rpm, dtype=float),
+            f(self.max_torque_nm, dtype=float),
+            f(self.motoring_torque_nm, dtype=float),
+            f(a[:, 0]),
+            f(a[:, 1]),
+            f(self.fuel_speeds_rpm, dtype=float),
+            f(self.fuel_torques_nm, dtype=float),
+            f(self.fuel_g_per_s, dtype=float),
+            self.throttle_table(),
+        )
 
     def max_torque(self, n_rpm: float) -> float:
         """T_max(n) [N·m]."""
@@ -102,8 +112,11 @@ class Engine:
     def fuel_rate(self, n_rpm: float, torque_nm: float, throttle_pct: float) -> float:
         """Fuel flow [g/s] (Eq. 5), bilinear in the map, clamped at its edges; 0 on overrun cut-off."""
         fs, ft, fz = self._tables[5:8]
-        return float(python(physics.fuel_rate_gps)(fs, ft, fz, float(self.fuel_cutoff_rpm), float(n_rpm), float(torque_nm),
-                                           float(throttle_pct)))
+        return float(
+            python(physics.fuel_rate_gps)(
+                fs, ft, fz, float(self.fuel_cutoff_rpm), float(n_rpm), float(torque_nm), float(throttle_pct)
+            )
+        )
 
 
 def scale_engine(engine: Engine, scale: float) -> Engine:
@@ -119,21 +132,32 @@ def scale_engine(engine: Engine, scale: float) -> Engine:
         raise ValueError(f"engine scale must be > 0, got {scale:g}")
     from dataclasses import replace
 
-    return replace(engine, max_torque_nm=[scale * t for t in engine.max_torque_nm],
-                   motoring_torque_nm=[scale * t for t in engine.motoring_torque_nm],
-                   fuel_torques_nm=[scale * t for t in engine.fuel_torques_nm],
-                   fuel_g_per_s=[[scale * z for z in row] for row in engine.fuel_g_per_s])
+    return replace(
+        engine,
+        max_torque_nm=[scale * t for t in engine.max_torque_nm],
+        motoring_torque_nm=[scale * t for t in engine.motoring_torque_nm],
+        fuel_torques_nm=[scale * t for t in engine.fuel_torques_nm],
+        fuel_g_per_s=[[scale * z for z in row] for row in engine.fuel_g_per_s],
+    )
 
 
-def engine_from_files(fuel_map: Path, full_load: Path, accessory: list, fuel_cutoff_rpm: float,
-                      idle_speed_rpm: float) -> Engine:
+def engine_from_files(
+    fuel_map: Path, full_load: Path, accessory: list, fuel_cutoff_rpm: float, idle_speed_rpm: float
+) -> Engine:
     """Build an :class:`Engine` from the contract's CSVs (vehicle.json ``engine``).
 
     The fuel map must be a full grid (every speed with every torque). The full-load file needs
     ``speed_rpm, max_torque_nm, motoring_torque_nm`` (motoring negative).
     """
     t = read_engine_tables(fuel_map, full_load)
-    return Engine(speeds_rpm=t.speeds_rpm, max_torque_nm=t.max_torque_nm, motoring_torque_nm=t.motoring_torque_nm,
-                  fuel_speeds_rpm=t.fuel_speeds_rpm, fuel_torques_nm=t.fuel_torques_nm, fuel_g_per_s=t.fuel_g_per_s,
-                  accessory=[(float(a), float(b)) for a, b in accessory], fuel_cutoff_rpm=fuel_cutoff_rpm,
-                  idle_speed_rpm=idle_speed_rpm)
+    return Engine(
+        speeds_rpm=t.speeds_rpm,
+        max_torque_nm=t.max_torque_nm,
+        motoring_torque_nm=t.motoring_torque_nm,
+        fuel_speeds_rpm=t.fuel_speeds_rpm,
+        fuel_torques_nm=t.fuel_torques_nm,
+        fuel_g_per_s=t.fuel_g_per_s,
+        accessory=[(float(a), float(b)) for a, b in accessory],
+        fuel_cutoff_rpm=fuel_cutoff_rpm,
+        idle_speed_rpm=idle_speed_rpm,
+    )

@@ -65,8 +65,19 @@ P_ATM_BAR = 1.013
 #: The torque peaks at 0.5..0.7 of rated speed and falls by 10 % to the rated speed, as the
 #: normalised curves of naturally aspirated SI engines do (the bundled Saturn map: -8 % from its
 #: peak to its rated 6000 r/min); power rises to the rated speed and falls beyond it.
-FULL_LOAD_SHAPE = ((0.08, 0.70), (0.15, 0.78), (0.25, 0.88), (0.35, 0.96), (0.5, 1.10), (0.6, 1.11),
-                   (0.7, 1.10), (0.8, 1.07), (0.9, 1.04), (1.0, 1.0), (1.1, 0.85))
+FULL_LOAD_SHAPE = (
+    (0.08, 0.70),
+    (0.15, 0.78),
+    (0.25, 0.88),
+    (0.35, 0.96),
+    (0.5, 1.10),
+    (0.6, 1.11),
+    (0.7, 1.10),
+    (0.8, 1.07),
+    (0.9, 1.04),
+    (1.0, 1.0),
+    (1.1, 0.85),
+)
 
 
 @dataclass(frozen=True)
@@ -168,13 +179,13 @@ def gross_imep_bar(bmep_bar, speed_rpm, geometry: EngineGeometry, c: EngineModel
 
 def pmep_bar(imep_g_bar, c: EngineModelCoefficients):
     """Pumping MEP [bar] at gross IMEP ``imep_g_bar`` (module docstring)."""
-    p_man = np.clip(P_ATM_BAR * np.asarray(imep_g_bar, dtype=float) / c.imep_at_atm_bar,
-                    c.closed_throttle_manifold_bar, P_ATM_BAR)
+    p_man = np.clip(
+        P_ATM_BAR * np.asarray(imep_g_bar, dtype=float) / c.imep_at_atm_bar, c.closed_throttle_manifold_bar, P_ATM_BAR
+    )
     return c.exhaust_back_bar + P_ATM_BAR - p_man
 
 
-def fuel_g_per_s(speed_rpm, torque_nm, geometry: EngineGeometry, c: EngineModelCoefficients,
-                 full_load_torque_nm=None):
+def fuel_g_per_s(speed_rpm, torque_nm, geometry: EngineGeometry, c: EngineModelCoefficients, full_load_torque_nm=None):
     """Fuel flow [g/s] of the firing engine at brake torque ``torque_nm`` (Willans line).
 
     Torques below 0 are taken at 0 (the zero-brake-torque fuel, see the module docstring).
@@ -194,8 +205,7 @@ def fuel_g_per_s(speed_rpm, torque_nm, geometry: EngineGeometry, c: EngineModelC
 
 def motoring_torque_nm(speed_rpm, geometry: EngineGeometry, c: EngineModelCoefficients):
     """Closed-throttle, unfuelled torque [N·m] (negative): friction at zero load + pumping."""
-    loss = (fmep_speed_part_bar(speed_rpm, geometry, c) + c.exhaust_back_bar + P_ATM_BAR
-            - c.closed_throttle_manifold_bar)
+    loss = fmep_speed_part_bar(speed_rpm, geometry, c) + c.exhaust_back_bar + P_ATM_BAR - c.closed_throttle_manifold_bar
     return -torque_nm_from_mep(loss, geometry.displacement_l)
 
 
@@ -207,11 +217,20 @@ def full_load_torque_nm(speed_rpm, rated_power_kw: float, rated_speed_rpm: float
     return t_rated * np.interp(x, xs, ts)
 
 
-def model_engine(displacement_l: float, cylinders: int, rated_power_kw: float, *,
-                 rated_speed_rpm: float = 6000.0, stroke_m: float | None = None,
-                 coefficients: EngineModelCoefficients | None = None,
-                 accessory: list[tuple[float, float]] | None = None, fuel_cutoff_rpm: float = 1100.0,
-                 idle_speed_rpm: float = 750.0, n_speeds: int = 16, n_torques: int = 18) -> Engine:
+def model_engine(
+    displacement_l: float,
+    cylinders: int,
+    rated_power_kw: float,
+    *,
+    rated_speed_rpm: float = 6000.0,
+    stroke_m: float | None = None,
+    coefficients: EngineModelCoefficients | None = None,
+    accessory: list[tuple[float, float]] | None = None,
+    fuel_cutoff_rpm: float = 1100.0,
+    idle_speed_rpm: float = 750.0,
+    n_speeds: int = 16,
+    n_torques: int = 18,
+) -> Engine:
     """A benchkit :class:`Engine` from displacement [L], cylinders and rated power [kW].
 
     Parameters
@@ -237,19 +256,34 @@ def model_engine(displacement_l: float, cylinders: int, rated_power_kw: float, *
     speeds = np.union1d(np.linspace(min(500.0, 0.67 * idle_speed_rpm), n_max, n_speeds), [rated_speed_rpm])
     t_full = full_load_torque_nm(speeds, rated_power_kw, rated_speed_rpm)
     t_motor = motoring_torque_nm(speeds, g, c)
-    torques = np.concatenate(([1.05 * float(t_motor.min()), 0.0], np.linspace(0.0, float(t_full.max()), n_torques + 1)[1:]))
+    torques = np.concatenate(
+        ([1.05 * float(t_motor.min()), 0.0], np.linspace(0.0, float(t_full.max()), n_torques + 1)[1:])
+    )
     fuel = fuel_g_per_s(speeds[:, None], torques[None, :], g, c, t_full[:, None])
-    return Engine(speeds_rpm=speeds.tolist(), max_torque_nm=t_full.tolist(), motoring_torque_nm=t_motor.tolist(),
-                  fuel_speeds_rpm=speeds.tolist(), fuel_torques_nm=torques.tolist(), fuel_g_per_s=fuel.tolist(),
-                  accessory=list(accessory) if accessory else [(0.0, 0.0)], fuel_cutoff_rpm=fuel_cutoff_rpm,
-                  idle_speed_rpm=idle_speed_rpm)
+    return Engine(
+        speeds_rpm=speeds.tolist(),
+        max_torque_nm=t_full.tolist(),
+        motoring_torque_nm=t_motor.tolist(),
+        fuel_speeds_rpm=speeds.tolist(),
+        fuel_torques_nm=torques.tolist(),
+        fuel_g_per_s=fuel.tolist(),
+        accessory=list(accessory) if accessory else [(0.0, 0.0)],
+        fuel_cutoff_rpm=fuel_cutoff_rpm,
+        idle_speed_rpm=idle_speed_rpm,
+    )
 
 
 # --- fitting on measured maps --------------------------------------------------------------------
 
 #: the coefficients :func:`fit_coefficients` adjusts; the others keep their stated values
-FITTED = ("indicated_efficiency", "fmep_const_bar", "fmep_load_per_imep", "fmep_sp_bar_s_per_m",
-          "fmep_sp2_bar_s2_per_m2", "imep_at_atm_bar")
+FITTED = (
+    "indicated_efficiency",
+    "fmep_const_bar",
+    "fmep_load_per_imep",
+    "fmep_sp_bar_s_per_m",
+    "fmep_sp2_bar_s2_per_m2",
+    "imep_at_atm_bar",
+)
 
 
 @dataclass(frozen=True)
@@ -276,8 +310,10 @@ def bundled_map(name: str, *, square: bool = True) -> MeasuredMap:
 
     import pandas as pd
 
-    files = {"saturn_1p9l": ("si95_saturn_1p9l", EngineGeometry(1.9, 4, 0.090)),
-             "caravan_3p0l": ("si102_caravan_3p0l", EngineGeometry(2.97, 6, 0.076))}
+    files = {
+        "saturn_1p9l": ("si95_saturn_1p9l", EngineGeometry(1.9, 4, 0.090)),
+        "caravan_3p0l": ("si102_caravan_3p0l", EngineGeometry(2.97, 6, 0.076)),
+    }
     if name not in files:
         raise ValueError(f"unknown bundled engine map {name!r}; available: {', '.join(files)}")
     stem, geometry = files[name]
@@ -289,8 +325,14 @@ def bundled_map(name: str, *, square: bool = True) -> MeasuredMap:
     with (pkg / f"{stem}_full_load.csv").open() as fh:
         fl = pd.read_csv(fh)
     full = np.interp(fm["speed_rpm"], fl["speed_rpm"], fl["max_torque_nm"])
-    return MeasuredMap(name, geometry, fm["speed_rpm"].to_numpy(float), fm["torque_nm"].to_numpy(float),
-                       fm["fuel_g_per_s"].to_numpy(float), full)
+    return MeasuredMap(
+        name,
+        geometry,
+        fm["speed_rpm"].to_numpy(float),
+        fm["torque_nm"].to_numpy(float),
+        fm["fuel_g_per_s"].to_numpy(float),
+        full,
+    )
 
 
 def part_load_mask(m: MeasuredMap, *, min_speed_rpm: float = 1000.0, max_load: float = 0.85) -> np.ndarray:
@@ -307,8 +349,9 @@ def relative_errors(m: MeasuredMap, c: EngineModelCoefficients, mask: np.ndarray
     return f / m.fuel_g_per_s[mask] - 1.0
 
 
-def fit_coefficients(maps: list[MeasuredMap], start: EngineModelCoefficients = EngineModelCoefficients()
-                     ) -> EngineModelCoefficients:
+def fit_coefficients(
+    maps: list[MeasuredMap], start: EngineModelCoefficients = EngineModelCoefficients()
+) -> EngineModelCoefficients:
     """Least squares in relative fuel error over the part-load points of ``maps``.
 
     Only :data:`FITTED` are adjusted, within physical bounds (eta_i 0.25..0.45, friction terms
@@ -337,8 +380,13 @@ def fit_coefficients(maps: list[MeasuredMap], start: EngineModelCoefficients = E
 #: The exhaust back pressure, closed-throttle manifold pressure and enrichment keep their stated
 #: values (not identifiable from a part-load fuel map).
 DEFAULT_COEFFICIENTS = EngineModelCoefficients(
-    indicated_efficiency=0.369, fmep_const_bar=0.340, fmep_load_per_imep=0.0161, fmep_sp_bar_s_per_m=0.0,
-    fmep_sp2_bar_s2_per_m2=0.00384, imep_at_atm_bar=11.27)
+    indicated_efficiency=0.369,
+    fmep_const_bar=0.340,
+    fmep_load_per_imep=0.0161,
+    fmep_sp_bar_s_per_m=0.0,
+    fmep_sp2_bar_s2_per_m2=0.00384,
+    imep_at_atm_bar=11.27,
+)
 
 #: the defaults with the indicated efficiency refitted fleet-wide on the bundled EPA file
 #: (model-year 2022 belt-CVT cars): the fleet's hot fuel factor with this engine model, 0.8444

@@ -50,8 +50,12 @@ class Forecast:
 
     def summary(self) -> dict:
         d = self.result.summary()
-        d.update({"l_per_100km_range": [self.l_per_100km_low, self.l_per_100km_high],
-                  "phases_l_per_100km_range": {k: [self.phases_low[k], self.phases_high[k]] for k in self.phases_low}})
+        d.update(
+            {
+                "l_per_100km_range": [self.l_per_100km_low, self.l_per_100km_high],
+                "phases_l_per_100km_range": {k: [self.phases_low[k], self.phases_high[k]] for k in self.phases_low},
+            }
+        )
         return d
 
 
@@ -76,8 +80,9 @@ def with_fuel_scale(dl: Driveline, scale: float) -> Driveline:
     return replace(dl, engine=eng, notes={**dl.notes, "fuel_scale": scale})
 
 
-def forecast(dl: Driveline, condition: str, mode: str, lower_loss: CvtLoss, upper_loss: CvtLoss,
-             dt_s: float = 0.1) -> Forecast:
+def forecast(
+    dl: Driveline, condition: str, mode: str, lower_loss: CvtLoss, upper_loss: CvtLoss, dt_s: float = 0.1
+) -> Forecast:
     """Forecast ``condition`` in ``mode`` with the mean map and both bound maps.
 
     ``lower_loss`` / ``upper_loss``: the lookups of the lower- and upper-bound loss maps. Less
@@ -90,8 +95,9 @@ def forecast(dl: Driveline, condition: str, mode: str, lower_loss: CvtLoss, uppe
     return Forecast(mean, low.l_per_100km, high.l_per_100km, low.phases, high.phases)
 
 
-def paper_table(dl: Driveline, lower_loss: CvtLoss, upper_loss: CvtLoss, *, calibrate_on: tuple[str, str] | None,
-                dt_s: float = 0.1) -> dict:
+def paper_table(
+    dl: Driveline, lower_loss: CvtLoss, upper_loss: CvtLoss, *, calibrate_on: tuple[str, str] | None, dt_s: float = 0.1
+) -> dict:
     """Every condition of Tables 4 and 5: drum, paper's simulation, benchkit, both errors.
 
     With ``calibrate_on = (condition, mode)`` one scalar, the fuel-map factor, is fitted so that
@@ -116,12 +122,25 @@ def paper_table(dl: Driveline, lower_loss: CvtLoss, upper_loss: CvtLoss, *, cali
             rng = (f.phases_low[phase[1]], f.phases_high[phase[1]])
         else:
             value, rng = f.result.l_per_100km, (f.l_per_100km_low, f.l_per_100km_high)
-        rows.append({"condition": cond, "mode": mode, "drum_l_per_100km": drum, "paper_sim_l_per_100km": paper,
-                     "paper_error_pct": 100 * abs(paper - drum) / drum, "benchkit_l_per_100km": value,
-                     "benchkit_range_l_per_100km": list(rng), "benchkit_error_pct": 100 * abs(value - drum) / drum,
-                     "calibrated_here": calibrate_on == (cond, mode),
-                     "trace_within_tolerance": f.result.trace["within_tolerance"]})
+        rows.append(
+            {
+                "condition": cond,
+                "mode": mode,
+                "drum_l_per_100km": drum,
+                "paper_sim_l_per_100km": paper,
+                "paper_error_pct": 100 * abs(paper - drum) / drum,
+                "benchkit_l_per_100km": value,
+                "benchkit_range_l_per_100km": list(rng),
+                "benchkit_error_pct": 100 * abs(value - drum) / drum,
+                "calibrated_here": calibrate_on == (cond, mode),
+                "trace_within_tolerance": f.result.trace["within_tolerance"],
+            }
+        )
     fitted = [r for r in rows if not r["calibrated_here"]]
-    return {"rows": rows, "fuel_scale": scale, "calibrated_on": list(calibrate_on) if calibrate_on else None,
-            "max_error_pct_uncalibrated_conditions": max(r["benchkit_error_pct"] for r in fitted),
-            "mean_error_pct_uncalibrated_conditions": sum(r["benchkit_error_pct"] for r in fitted) / len(fitted)}
+    return {
+        "rows": rows,
+        "fuel_scale": scale,
+        "calibrated_on": list(calibrate_on) if calibrate_on else None,
+        "max_error_pct_uncalibrated_conditions": max(r["benchkit_error_pct"] for r in fitted),
+        "mean_error_pct_uncalibrated_conditions": sum(r["benchkit_error_pct"] for r in fitted) / len(fitted),
+    }

@@ -126,7 +126,7 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
     mass, i0 = par[q, P_MASS], par[q, P_FINAL_DRIVE]
     r_lo, r_hi, blend, n_scale = par[q, P_RATIO_MIN], par[q, P_RATIO_MAX], par[q, P_BLEND], par[q, P_SCHEDULE_SCALE]
     f0, f1, f2 = par[q, P_F0], par[q, P_F1], par[q, P_F2]
-    m_out = mass + (veh.j_cvt_output_kgm2 * i0 ** 2 + veh.n_wheels * veh.j_wheel_kgm2) / r ** 2  # Eq. 24, 35
+    m_out = mass + (veh.j_cvt_output_kgm2 * i0**2 + veh.n_wheels * veh.j_wheel_kgm2) / r**2  # Eq. 24, 35
     oil_on = oil.enabled != 0.0
     oil_k = oil.loss_per_k if oil_on else 0.0
     oil_c = oil.initial_c if oil_on else math.nan
@@ -156,9 +156,21 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
         m_eff = m_out + j_side * (ratio * i0 / r) ** 2  # Eq. 35
         # --- driver: demanded wheel force and pedal
         ff = m_eff * a_ref_all[k] + road_force_n(f0, f1, f2, v_ref_all[k], grade_all[k], mass)
-        f_dem, integral, last_f = driver_force_n(drv.kp_per_s, drv.ki_per_s2, drv.integral_limit_mps_s,
-                                                 drv.force_rate_n_per_s, integral, last_f, first, v, v_ref_all[k],
-                                                 v_ahead_all[k], ff, m_eff, dt)
+        f_dem, integral, last_f = driver_force_n(
+            drv.kp_per_s,
+            drv.ki_per_s2,
+            drv.integral_limit_mps_s,
+            drv.force_rate_n_per_s,
+            integral,
+            last_f,
+            first,
+            v,
+            v_ref_all[k],
+            v_ahead_all[k],
+            ff,
+            m_eff,
+            dt,
+        )
         first = False
         f_avail = force_available_n(veh.peak_power_w, veh.peak_torque_nm, r_hi, i0, r, v)
         pedal = min(100.0, max(0.0, 100.0 * f_dem / f_avail))
@@ -167,7 +179,11 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
         alpha = pedal if sch.by_pedal else throttle_seen
         target = ratio_for_speed(bilinear(sch_v, sch_a, sch_n, v_kmh, alpha) * n_scale, v_kmh, r, i0, r_lo, r_hi)
         step = veh.ratio_rate_per_s * dt
-        move = (target - ratio) * min(1.0, dt / veh.ratio_time_constant_s) if veh.ratio_time_constant_s > 0 else target - ratio
+        move = (
+            (target - ratio) * min(1.0, dt / veh.ratio_time_constant_s)
+            if veh.ratio_time_constant_s > 0
+            else target - ratio
+        )
         new_ratio = ratio + max(-step, min(step, move))
         didt = (new_ratio - ratio) / dt
         ratio = new_ratio
@@ -185,8 +201,25 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
             n_e, n_in = w_e / RPM_TO_RADS, w_p / RPM_TO_RADS
         # the throttle request takes the loss at the torque the output needs; the small error (the
         # loss of the loss) is left to the driver's PI
-        loss_req = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                               oil.ref_c, oil_c, oil.law, ratio, n_in, t_out)
+        loss_req = cvt_loss_nm(
+            rule,
+            m_speeds,
+            m_edges,
+            m_rl,
+            m_tq,
+            m_L,
+            m_SHI,
+            m_KLO,
+            blend,
+            w_interp,
+            oil_k,
+            oil.ref_c,
+            oil_c,
+            oil.law,
+            ratio,
+            n_in,
+            t_out,
+        )
         t_acc = interp1(acc_n, acc_t, n_e)  # Eq. 36
         if locked:
             w_dot = (a_want * ratio + v * didt) * i0 / r
@@ -208,8 +241,25 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
                 throttle = max(throttle, throttle_for_torque(e_n, e_a, e_t, t_e_req, n_e))
             t_e = engine_torque_nm(e_n, e_a, e_t, throttle, n_e)  # Eq. 1
             t_cvt = t_turb
-        loss = cvt_loss_nm(rule, m_speeds, m_edges, m_rl, m_tq, m_L, m_SHI, m_KLO, blend, w_interp, oil_k,
-                           oil.ref_c, oil_c, oil.law, ratio, n_in, t_cvt)
+        loss = cvt_loss_nm(
+            rule,
+            m_speeds,
+            m_edges,
+            m_rl,
+            m_tq,
+            m_L,
+            m_SHI,
+            m_KLO,
+            blend,
+            w_interp,
+            oil_k,
+            oil.ref_c,
+            oil_c,
+            oil.law,
+            ratio,
+            n_in,
+            t_cvt,
+        )
         f_drive = (((t_e - t_acc) if locked else t_turb) - loss) * gear - f_ratio
         f_net = f_drive - f_road
         # the driver brakes (foot off the accelerator) when the car would go faster than wanted:
@@ -277,11 +327,25 @@ def run_variant(q, par, veh, drv, cyc, eng, tc, sch, mp, oil, rec, out):
             rec[k, S_OIL_C] = oil_c
         if oil_on:
             # the converter runs in the transmission's fluid: its slip heat warms the oil with the CVT's loss
-            oil_c = oil_step_c(oil_c, loss * w_p_mid + tc_w, dt, oil.heat_capacity_j_per_k, oil.warmer_w_per_k,
-                               oil.coolant_c, oil.cooler_w_per_k, oil.cooler_open_w_per_k, oil.thermostat_c,
-                               oil.ambient_c, oil.cooler_w_per_k_per_kmh, v * 3.6)
-        throttle_seen += (throttle - throttle_seen) * min(1.0, dt / veh.throttle_filter_s) if veh.throttle_filter_s > 0 \
+            oil_c = oil_step_c(
+                oil_c,
+                loss * w_p_mid + tc_w,
+                dt,
+                oil.heat_capacity_j_per_k,
+                oil.warmer_w_per_k,
+                oil.coolant_c,
+                oil.cooler_w_per_k,
+                oil.cooler_open_w_per_k,
+                oil.thermostat_c,
+                oil.ambient_c,
+                oil.cooler_w_per_k_per_kmh,
+                v * 3.6,
+            )
+        throttle_seen += (
+            (throttle - throttle_seen) * min(1.0, dt / veh.throttle_filter_s)
+            if veh.throttle_filter_s > 0
             else throttle - throttle_seen
+        )
         v, w_e = v_new, w_e_new
     w_p_end = v * ratio * i0 / r
     ke1 = 0.5 * m_out * v * v + 0.5 * jb * w_e * w_e + 0.5 * jp * w_p_end * w_p_end

@@ -19,13 +19,32 @@ from benchkit.sim.engine import GASOLINE_LHV_J_PER_G
 from benchkit.sim.kernel_inputs import OUT, SERIES
 from benchkit.sim.model import Driveline
 
-__all__ = ["AUDIT", "IMPLEMENTATIONS", "MAX_DT_S", "SERIES", "SimResult", "audit_from_kernel", "audit_residual",
-           "reference_arrays", "simulate", "tolerance_band", "trace_from_kernel"]
+__all__ = [
+    "AUDIT",
+    "IMPLEMENTATIONS",
+    "MAX_DT_S",
+    "SERIES",
+    "SimResult",
+    "audit_from_kernel",
+    "audit_residual",
+    "reference_arrays",
+    "simulate",
+    "tolerance_band",
+    "trace_from_kernel",
+]
 
 #: largest stable time step [s] (at 1 s the idle controller overshoots; seen on UDDS at 518 s)
 MAX_DT_S = 0.1
-AUDIT = ("fuel_energy_j", "engine_work_j", "accessory_loss_j", "tc_loss_j", "cvt_loss_j", "brake_energy_j",
-         "road_load_work_j", "kinetic_energy_change_j")
+AUDIT = (
+    "fuel_energy_j",
+    "engine_work_j",
+    "accessory_loss_j",
+    "tc_loss_j",
+    "cvt_loss_j",
+    "brake_energy_j",
+    "road_load_work_j",
+    "kinetic_energy_change_j",
+)
 
 
 @dataclass
@@ -48,9 +67,17 @@ class SimResult:
         return audit_residual(self.audit)
 
     def summary(self) -> dict:
-        return {"condition": self.condition, "mode": self.mode, "l_per_100km": self.l_per_100km,
-                "fuel_l": self.fuel_l, "distance_km": self.distance_km, "phases_l_per_100km": self.phases,
-                "trace": self.trace, "energy_audit_j": self.audit, "audit_residual": self.audit_residual}
+        return {
+            "condition": self.condition,
+            "mode": self.mode,
+            "l_per_100km": self.l_per_100km,
+            "fuel_l": self.fuel_l,
+            "distance_km": self.distance_km,
+            "phases_l_per_100km": self.phases,
+            "trace": self.trace,
+            "energy_audit_j": self.audit,
+            "audit_residual": self.audit_residual,
+        }
 
 
 def audit_residual(a: dict) -> float:
@@ -76,16 +103,19 @@ def tolerance_band(v_ref_kmh: np.ndarray, dt: float, tol_kmh: float = 2.0, tol_s
 
     k = max(1, int(round(tol_s / dt)))
     v = np.asarray(v_ref_kmh, dtype=float)  # edge-padded running min / max over 2k + 1 samples
-    return (minimum_filter1d(v, 2 * k + 1, mode="nearest") - tol_kmh,
-            maximum_filter1d(v, 2 * k + 1, mode="nearest") + tol_kmh)
+    return (
+        minimum_filter1d(v, 2 * k + 1, mode="nearest") - tol_kmh,
+        maximum_filter1d(v, 2 * k + 1, mode="nearest") + tol_kmh,
+    )
 
 
 #: how :func:`simulate` runs the kernel: compiled by numba, or the same source as plain Python
 IMPLEMENTATIONS = ("compiled", "python")
 
 
-def simulate(model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float = 0.1, *,
-             implementation: str = "compiled") -> SimResult:
+def simulate(
+    model: Driveline, cycle: Cycle, mode: str = "driver", dt_s: float = 0.1, *, implementation: str = "compiled"
+) -> SimResult:
     """Run ``cycle`` with ``model`` (see ``benchkit.sim.kernel`` for the model).
 
     Parameters
@@ -123,10 +153,12 @@ def trace_from_kernel(o: np.ndarray, dt_s: float, n_steps: int) -> dict:
     """The trace deviation from one row of the kernel's output: max and RMS |v - v_ref| [km/h], the
     time outside the NEDC-style band (:func:`tolerance_band`) [s]."""
     a = dict(zip(OUT, (float(x) for x in o)))
-    return {"max_abs_deviation_kmh": a["max_abs_deviation_kmh"],
-            "rms_deviation_kmh": math.sqrt(a["sum_sq_deviation_kmh2"] / n_steps),
-            "seconds_outside_tolerance": a["steps_outside_tolerance"] * dt_s,
-            "within_tolerance": a["steps_outside_tolerance"] == 0}
+    return {
+        "max_abs_deviation_kmh": a["max_abs_deviation_kmh"],
+        "rms_deviation_kmh": math.sqrt(a["sum_sq_deviation_kmh2"] / n_steps),
+        "seconds_outside_tolerance": a["steps_outside_tolerance"] * dt_s,
+        "within_tolerance": a["steps_outside_tolerance"] == 0,
+    }
 
 
 def _result(m: Driveline, cycle: Cycle, mode: str, series: pd.DataFrame, audit: dict, trace: dict) -> SimResult:
@@ -142,6 +174,14 @@ def _result(m: Driveline, cycle: Cycle, mode: str, series: pd.DataFrame, audit: 
         c = cum[sel]
         f = float(c[-1] - c[0]) if len(c) else 0.0
         phases[name] = 100.0 * f / d if d > 0 else math.nan
-    return SimResult(condition=cycle.name, mode=mode, fuel_l=fuel_l, distance_km=dist_km,
-                     l_per_100km=100.0 * fuel_l / dist_km if dist_km > 0 else math.nan, phases=phases,
-                     trace=trace, audit=audit, series=series)
+    return SimResult(
+        condition=cycle.name,
+        mode=mode,
+        fuel_l=fuel_l,
+        distance_km=dist_km,
+        l_per_100km=100.0 * fuel_l / dist_km if dist_km > 0 else math.nan,
+        phases=phases,
+        trace=trace,
+        audit=audit,
+        series=series,
+    )

@@ -88,7 +88,9 @@ class Driveline:
     @property
     def m_rot_out_kg(self) -> float:
         """Wheel-side rotating inertias as mass (Eq. 24, 35) [kg]."""
-        return (self.j_cvt_output_kgm2 * self.final_drive_ratio**2 + self.n_wheels * self.j_wheel_kgm2) / self.wheel_radius_m**2
+        return (
+            self.j_cvt_output_kgm2 * self.final_drive_ratio**2 + self.n_wheels * self.j_wheel_kgm2
+        ) / self.wheel_radius_m**2
 
     def peak_power_w(self) -> float:
         e = self.engine
@@ -100,5 +102,13 @@ class Driveline:
     def force_available_n(self, v_mps: float) -> float:
         """Wheel force at full pedal [N]: the driver's and the variogram's pedal scale
         (``benchkit.sim.physics.force_available_n``)."""
-        return float(python(physics.force_available_n)(self.peak_power_w(), self.peak_torque_nm(), self.ratio_max,
-                                                       self.final_drive_ratio, self.wheel_radius_m, float(v_mps)))
+        return float(
+            python(physics.force_available_n)(
+                self.peak_power_w(),
+                self.peak_torque_nm(),
+                self.ratio_max,
+                self.final_drive_ratio,
+                self.wheel_radius_m,
+                float(v_mps),
+            )
+        )

@@ -38,7 +38,19 @@ class ThermalOil:
     def step(self, oil_c: float, cvt_loss_w: float, dt_s: float, speed_kmh: float = 0.0) -> float:
         """Oil temperature [°C] after ``dt_s`` with ``cvt_loss_w`` [W] of CVT loss heat at vehicle
         speed ``speed_kmh`` [km/h] (explicit)."""
-        return float(python(physics.oil_step_c)(float(oil_c), float(cvt_loss_w), float(dt_s), self.heat_capacity_j_per_k,
-                                        self.warmer_w_per_k, self.coolant_c, self.cooler_w_per_k,
-                                        self.cooler_open_w_per_k, self.thermostat_c, self.ambient_c,
-                                        self.cooler_w_per_k_per_kmh, float(speed_kmh)))
+        return float(
+            python(physics.oil_step_c)(
+                float(oil_c),
+                float(cvt_loss_w),
+                float(dt_s),
+                self.heat_capacity_j_per_k,
+                self.warmer_w_per_k,
+                self.coolant_c,
+                self.cooler_w_per_k,
+                self.cooler_open_w_per_k,
+                self.thermostat_c,
+                self.ambient_c,
+                self.cooler_w_per_k_per_kmh,
+                float(speed_kmh),
+            )
+        )

@@ -44,11 +44,11 @@ def bilinear(xs, ys, z, x, y):
     j = min(bisect_right(ys, y) - 1, ny - 2)
     u = (x - xs[i]) / (xs[i + 1] - xs[i])
     w = (y - ys[j]) / (ys[j + 1] - ys[j])
-    return ((1 - u) * (1 - w) * z[i, j] + u * (1 - w) * z[i + 1, j]
-            + (1 - u) * w * z[i, j + 1] + u * w * z[i + 1, j + 1])
+    return (1 - u) * (1 - w) * z[i, j] + u * (1 - w) * z[i + 1, j] + (1 - u) * w * z[i, j + 1] + u * w * z[i + 1, j + 1]
 
 
 # --- road load and vehicle ---------------------------------------------------------------------
+
 
 @jit
 def road_force_n(f0_n, f1_n_per_kmh, f2_n_per_kmh2, speed_mps, grade, mass_kg):
@@ -79,6 +79,7 @@ def ratio_for_speed(input_speed_rpm, v_kmh, wheel_radius_m, final_drive, ratio_m
 
 
 # --- engine --------------------------------------------------------------------------------------
+
 
 @jit(inline=True)
 def _speed_cell(speeds_rpm, speed_rpm):
@@ -119,7 +120,9 @@ def throttle_for_torque(speeds_rpm, throttles_pct, torque_nm, want_nm, speed_rpm
     for j in range(1, na):
         t_j = torque_nm[i, j] + u * (torque_nm[i + 1, j] - torque_nm[i, j])
         if want_nm <= t_j:
-            return throttles_pct[j - 1] + (want_nm - t_prev) / (t_j - t_prev) * (throttles_pct[j] - throttles_pct[j - 1])
+            return throttles_pct[j - 1] + (want_nm - t_prev) / (t_j - t_prev) * (
+                throttles_pct[j] - throttles_pct[j - 1]
+            )
         t_prev = t_j
     return throttles_pct[na - 1]
 
@@ -134,6 +137,7 @@ def fuel_rate_gps(fuel_speeds_rpm, fuel_torques_nm, fuel_g_per_s, cutoff_rpm, sp
 
 
 # --- torque converter ----------------------------------------------------------------------------
+
 
 @jit
 def converter_torques(speed_ratio, pump_coeff, torque_ratio, pump_rpm, turbine_rpm):
@@ -157,9 +161,27 @@ def converter_torques(speed_ratio, pump_coeff, torque_ratio, pump_rpm, turbine_r
 
 # --- CVT loss: the map's rules (benchkit.maps.rules) and the driveline's loss laws -----------------
 
+
 @jit(inline=True)
-def cvt_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, interp_weight, oil_loss_per_k, oil_ref_c, oil_c,
-                oil_law, ratio, speed_rpm, torque_nm):
+def cvt_loss_nm(
+    rule,
+    speeds,
+    edges,
+    rl,
+    tq,
+    L,
+    SHI,
+    KLO,
+    blend,
+    interp_weight,
+    oil_loss_per_k,
+    oil_ref_c,
+    oil_c,
+    oil_law,
+    ratio,
+    speed_rpm,
+    torque_nm,
+):
     """The driveline's CVT loss [N·m]: the map (:func:`map_loss_nm`), moved ``interp_weight`` of the
     way from its own speed rule to the interpolated one (clipped at 0), with an oil-temperature
     law where one is set (``oil_loss_per_k`` k != 0; ``oil_law``, :data:`OIL_LAWS`):
@@ -175,9 +197,12 @@ def cvt_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, interp_weight, 
         loss = max(loss + interp_weight * (other - loss), 0.0)
     if oil_loss_per_k != 0.0:
         if oil_law == 1.0:
-            drag = no_load_line_nm(map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[0]),
-                                   map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[1]),
-                                   tq[0], tq[1])
+            drag = no_load_line_nm(
+                map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[0]),
+                map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[1]),
+                tq[0],
+                tq[1],
+            )
             loss = max(loss + oil_loss_per_k * (oil_c - oil_ref_c) * drag, 0.0)
         else:
             loss = loss * max(0.0, 1.0 + oil_loss_per_k * (oil_c - oil_ref_c))
@@ -190,9 +215,23 @@ OIL_LAWS = {"whole_loss": 0.0, "no_load": 1.0}
 
 # --- driver and oil --------------------------------------------------------------------------------
 
+
 @jit
-def driver_force_n(kp_per_s, ki_per_s2, integral_limit_mps_s, force_rate_n_per_s, integral, last_force_n, first,
-                   v_mps, v_ref_now, v_ref_ahead, ff_force_n, m_eff_kg, dt_s):
+def driver_force_n(
+    kp_per_s,
+    ki_per_s2,
+    integral_limit_mps_s,
+    force_rate_n_per_s,
+    integral,
+    last_force_n,
+    first,
+    v_mps,
+    v_ref_now,
+    v_ref_ahead,
+    ff_force_n,
+    m_eff_kg,
+    dt_s,
+):
     """One step of the driver: (demanded wheel force [N], new speed-error integral [m], last force [N]).
 
     Feed-forward ``ff_force_n`` (m_eff a_ref + F_road(v_ref)) plus a PI term on the speed error:
@@ -211,8 +250,20 @@ def driver_force_n(kp_per_s, ki_per_s2, integral_limit_mps_s, force_rate_n_per_s
 
 
 @jit
-def oil_step_c(oil_c, cvt_loss_w, dt_s, heat_capacity_j_per_k, warmer_w_per_k, coolant_c, cooler_w_per_k,
-               cooler_open_w_per_k, thermostat_c, ambient_c, cooler_w_per_k_per_kmh, speed_kmh):
+def oil_step_c(
+    oil_c,
+    cvt_loss_w,
+    dt_s,
+    heat_capacity_j_per_k,
+    warmer_w_per_k,
+    coolant_c,
+    cooler_w_per_k,
+    cooler_open_w_per_k,
+    thermostat_c,
+    ambient_c,
+    cooler_w_per_k_per_kmh,
+    speed_kmh,
+):
     """Oil temperature [°C] after ``dt_s`` (explicit): C dθ/dt = P_loss + G_w (θ_coolant - θ) - G_a(θ, u) (θ - θ_amb),
     with G_a the cooler's conductance (below or above its thermostat) plus the air stream's, g_u u."""
     g_a = (cooler_open_w_per_k if oil_c > thermostat_c else cooler_w_per_k) + cooler_w_per_k_per_kmh * speed_kmh

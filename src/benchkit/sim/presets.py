@@ -98,11 +98,19 @@ class EngineModelRecord(TypedDict):
 
 
 PAPER_CAR: PaperCarRecord = {
-    "name": "paper-car", "curb_mass_kg": 1581.0, "payload_kg": 100.0, "wheel_radius_m": 0.33,
-    "final_drive_ratio": 5.6, "ratio_min": 0.378, "ratio_max": 2.631,
+    "name": "paper-car",
+    "curb_mass_kg": 1581.0,
+    "payload_kg": 100.0,
+    "wheel_radius_m": 0.33,
+    "final_drive_ratio": 5.6,
+    "ratio_min": 0.378,
+    "ratio_max": 2.631,
     "road_load": {"f0_n": 144.2, "f1_n_per_kmh": 0.0, "f2_n_per_kmh2": 0.0371},
     "inertia_kgm2": {"engine": 0.20, "cvt_input": 0.05, "cvt_output": 0.08, "wheel": 1.0},
-    "n_wheels": 4, "tcc_lock_kmh": 20.0, "tcc_unlock_kmh": 15.0, "idle_speed_rpm": 750.0,
+    "n_wheels": 4,
+    "tcc_lock_kmh": 20.0,
+    "tcc_unlock_kmh": 15.0,
+    "idle_speed_rpm": 750.0,
     "fuel_density_kg_per_l": 0.745,
 }
 STALL_K = 160.0
@@ -115,8 +123,14 @@ def fmep_motoring_torque_nm(speed_rpm, displacement_l: float):
     return -fmep_pa * displacement_l * 1e-3 / (4.0 * np.pi)
 
 
-def scaled_engine(scale: float, *, fuel_cutoff_rpm: float = 1100.0, idle_speed_rpm: float = 750.0,
-                  displacement_l: float | None = None, part_load_scale: float | None = None) -> Engine:
+def scaled_engine(
+    scale: float,
+    *,
+    fuel_cutoff_rpm: float = 1100.0,
+    idle_speed_rpm: float = 750.0,
+    displacement_l: float | None = None,
+    part_load_scale: float | None = None,
+) -> Engine:
     """The bundled Saturn 1.9 L map scaled by ``scale`` in torque (see module docstring).
 
     ``displacement_l`` sets the friction (motoring) curve; default: 1.9 L x ``scale``.
@@ -148,17 +162,26 @@ def scaled_engine(scale: float, *, fuel_cutoff_rpm: float = 1100.0, idle_speed_r
         top_slope = (cols[-1] - cols[-2]) / (t_axis[-1] - t_axis[-2])
         cols.append(cols[-1] + top_slope * (t_full - t_axis[-1]))
         t_axis.append(t_full)
-    return Engine(speeds_rpm=fl["speed_rpm"].astype(float).tolist(),
-                  max_torque_nm=(fl["max_torque_nm"] * scale).tolist(), motoring_torque_nm=t_motor.tolist(),
-                  fuel_speeds_rpm=speeds.tolist(), fuel_torques_nm=[float(t) for t in t_axis],
-                  fuel_g_per_s=np.column_stack(cols).tolist(), accessory=ACCESSORY,
-                  fuel_cutoff_rpm=fuel_cutoff_rpm, idle_speed_rpm=idle_speed_rpm)
+    return Engine(
+        speeds_rpm=fl["speed_rpm"].astype(float).tolist(),
+        max_torque_nm=(fl["max_torque_nm"] * scale).tolist(),
+        motoring_torque_nm=t_motor.tolist(),
+        fuel_speeds_rpm=speeds.tolist(),
+        fuel_torques_nm=[float(t) for t in t_axis],
+        fuel_g_per_s=np.column_stack(cols).tolist(),
+        accessory=ACCESSORY,
+        fuel_cutoff_rpm=fuel_cutoff_rpm,
+        idle_speed_rpm=idle_speed_rpm,
+    )
 
 
 def default_torque_converter(stall_k: float = STALL_K) -> TorqueConverter:
     f = stall_k / DEFAULT_TC["capacity_factor_rpm_per_sqrt_nm"][0]
-    return TorqueConverter.from_table(DEFAULT_TC["speed_ratio"], DEFAULT_TC["torque_ratio"],
-                                      [k * f for k in DEFAULT_TC["capacity_factor_rpm_per_sqrt_nm"]])
+    return TorqueConverter.from_table(
+        DEFAULT_TC["speed_ratio"],
+        DEFAULT_TC["torque_ratio"],
+        [k * f for k in DEFAULT_TC["capacity_factor_rpm_per_sqrt_nm"]],
+    )
 
 
 #: the ``paper-car`` engine options (``paper_car(..., engine=...)``): name -> builder of the Engine
@@ -168,8 +191,11 @@ PAPER_CAR_ENGINE_MODEL: EngineModelRecord = {"displacement_l": 3.5, "cylinders":
 
 
 def _paper_engine(engine: str) -> Engine | None:
-    builders = {"scaled-advisor": lambda: scaled_engine(RATED_POWER_KW / SOURCE_POWER_KW), "willans": lambda: None,
-                "willans-epa": lambda: None}
+    builders = {
+        "scaled-advisor": lambda: scaled_engine(RATED_POWER_KW / SOURCE_POWER_KW),
+        "willans": lambda: None,
+        "willans-epa": lambda: None,
+    }
     if engine not in builders:
         raise ValueError(f"unknown paper-car engine {engine!r}; available: {', '.join(PAPER_CAR_ENGINES)}")
     return builders[engine]()
@@ -194,17 +220,32 @@ def paper_car_spec(engine: str = "willans-epa"):
     notes: dict[str, str | float] = {"preset": "paper-car", "engine_option": engine}
     if engine == "scaled-advisor":
         notes["engine_scale"] = RATED_POWER_KW / SOURCE_POWER_KW
-    return CarSpec(name=p["name"], mass_kg=p["curb_mass_kg"] + p["payload_kg"],
-                   road_load=RoadLoad(rl["f0_n"], rl["f1_n_per_kmh"], rl["f2_n_per_kmh2"]),
-                   rated_power_kw=RATED_POWER_KW, final_drive_ratio=p["final_drive_ratio"],
-                   wheel_radius_m=p["wheel_radius_m"], ratio_min=p["ratio_min"], ratio_max=p["ratio_max"],
-                   engine=_paper_engine(engine), accessory=tuple(ACCESSORY), idle_speed_rpm=p["idle_speed_rpm"],
-                   fuel_cutoff_rpm=1100.0, fuel_density_kg_per_l=p["fuel_density_kg_per_l"],
-                   j_engine_kgm2=j["engine"], j_cvt_input_kgm2=j["cvt_input"], j_cvt_output_kgm2=j["cvt_output"],
-                   j_wheel_kgm2=j["wheel"], n_wheels=p["n_wheels"], tcc_lock_kmh=p["tcc_lock_kmh"],
-                   tcc_unlock_kmh=p["tcc_unlock_kmh"], stall_k=STALL_K, notes=notes,
-                   engine_coefficients=EPA_2022_COEFFICIENTS if engine == "willans-epa" else None,
-                   **PAPER_CAR_ENGINE_MODEL)
+    return CarSpec(
+        name=p["name"],
+        mass_kg=p["curb_mass_kg"] + p["payload_kg"],
+        road_load=RoadLoad(rl["f0_n"], rl["f1_n_per_kmh"], rl["f2_n_per_kmh2"]),
+        rated_power_kw=RATED_POWER_KW,
+        final_drive_ratio=p["final_drive_ratio"],
+        wheel_radius_m=p["wheel_radius_m"],
+        ratio_min=p["ratio_min"],
+        ratio_max=p["ratio_max"],
+        engine=_paper_engine(engine),
+        accessory=tuple(ACCESSORY),
+        idle_speed_rpm=p["idle_speed_rpm"],
+        fuel_cutoff_rpm=1100.0,
+        fuel_density_kg_per_l=p["fuel_density_kg_per_l"],
+        j_engine_kgm2=j["engine"],
+        j_cvt_input_kgm2=j["cvt_input"],
+        j_cvt_output_kgm2=j["cvt_output"],
+        j_wheel_kgm2=j["wheel"],
+        n_wheels=p["n_wheels"],
+        tcc_lock_kmh=p["tcc_lock_kmh"],
+        tcc_unlock_kmh=p["tcc_unlock_kmh"],
+        stall_k=STALL_K,
+        notes=notes,
+        engine_coefficients=EPA_2022_COEFFICIENTS if engine == "willans-epa" else None,
+        **PAPER_CAR_ENGINE_MODEL,
+    )
 
 
 def paper_car(cvt_loss: CvtLoss, schedule: SpeedSchedule | None = None, engine: str = "willans-epa") -> Driveline:
@@ -225,9 +266,15 @@ def paper_car(cvt_loss: CvtLoss, schedule: SpeedSchedule | None = None, engine: 
 def variogram_for(dl: Driveline) -> SpeedSchedule:
     from benchkit.sim.variogram import generate_variogram
 
-    return generate_variogram(dl.engine, dl.cvt_loss, wheel_radius_m=dl.wheel_radius_m,
-                              final_drive_ratio=dl.final_drive_ratio, ratio_min=dl.ratio_min, ratio_max=dl.ratio_max,
-                              force_available=dl.force_available_n)
+    return generate_variogram(
+        dl.engine,
+        dl.cvt_loss,
+        wheel_radius_m=dl.wheel_radius_m,
+        final_drive_ratio=dl.final_drive_ratio,
+        ratio_min=dl.ratio_min,
+        ratio_max=dl.ratio_max,
+        force_available=dl.force_available_n,
+    )
 
 
 def write_paper_car(folder: str | Path, engine: str = "willans-epa") -> Path:
@@ -243,17 +290,33 @@ def write_paper_car(folder: str | Path, engine: str = "willans-epa") -> Path:
 
     folder = Path(folder)
     eng = car_engine(paper_car_spec(engine))
-    rows = [f"{n:g},{t:.6g},{z:.6g}" for n, zrow in zip(eng.fuel_speeds_rpm, eng.fuel_g_per_s)
-            for t, z in zip(eng.fuel_torques_nm, zrow)]
+    rows = [
+        f"{n:g},{t:.6g},{z:.6g}"
+        for n, zrow in zip(eng.fuel_speeds_rpm, eng.fuel_g_per_s)
+        for t, z in zip(eng.fuel_torques_nm, zrow)
+    ]
     atomic_write_text(folder / "engine_fuel_map.csv", "speed_rpm,torque_nm,fuel_g_per_s\n" + "\n".join(rows) + "\n")
-    rows = [f"{n:g},{tmax:.6g},{tm:.6g}" for n, tmax, tm in zip(eng.speeds_rpm, eng.max_torque_nm, eng.motoring_torque_nm)]
-    atomic_write_text(folder / "engine_full_load.csv", "speed_rpm,max_torque_nm,motoring_torque_nm\n" + "\n".join(rows) + "\n")
+    rows = [
+        f"{n:g},{tmax:.6g},{tm:.6g}" for n, tmax, tm in zip(eng.speeds_rpm, eng.max_torque_nm, eng.motoring_torque_nm)
+    ]
+    atomic_write_text(
+        folder / "engine_full_load.csv", "speed_rpm,max_torque_nm,motoring_torque_nm\n" + "\n".join(rows) + "\n"
+    )
     tc = default_torque_converter()
-    k = [(1.0 / c ** 0.5) if c > 0 else 1e9 for c in tc.pump_coeff]
-    doc = {**PAPER_CAR, "engine": {"fuel_map": "engine_fuel_map.csv", "full_load": "engine_full_load.csv",
-                                   "accessory_torque_nm": [list(a) for a in eng.accessory], "fuel_cutoff_rpm": eng.fuel_cutoff_rpm},
-           "torque_converter": {"speed_ratio": tc.speed_ratio, "torque_ratio": tc.torque_ratio,
-                                "capacity_factor_rpm_per_sqrt_nm": k},
-           "notes": f"benchkit paper-car preset, engine {engine}"
-                    + "; assumptions in benchkit/sim/presets.py"}
+    k = [(1.0 / c**0.5) if c > 0 else 1e9 for c in tc.pump_coeff]
+    doc = {
+        **PAPER_CAR,
+        "engine": {
+            "fuel_map": "engine_fuel_map.csv",
+            "full_load": "engine_full_load.csv",
+            "accessory_torque_nm": [list(a) for a in eng.accessory],
+            "fuel_cutoff_rpm": eng.fuel_cutoff_rpm,
+        },
+        "torque_converter": {
+            "speed_ratio": tc.speed_ratio,
+            "torque_ratio": tc.torque_ratio,
+            "capacity_factor_rpm_per_sqrt_nm": k,
+        },
+        "notes": f"benchkit paper-car preset, engine {engine}" + "; assumptions in benchkit/sim/presets.py",
+    }
     return atomic_write_json(folder / "vehicle.json", doc)

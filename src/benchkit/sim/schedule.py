@@ -39,8 +39,11 @@ class SpeedSchedule:
 
     @cached_property
     def _arrays(self):
-        return (np.asarray(self.vehicle_speeds_kmh, dtype=float), np.asarray(self.throttles_pct, dtype=float),
-                np.ascontiguousarray(self.input_speed_rpm, dtype=float))
+        return (
+            np.asarray(self.vehicle_speeds_kmh, dtype=float),
+            np.asarray(self.throttles_pct, dtype=float),
+            np.ascontiguousarray(self.input_speed_rpm, dtype=float),
+        )
 
     def target_input_speed(self, v_kmh: float, alpha_pct: float) -> float:
         """Target CVT input speed [r/min] (Eq. 46), bilinear in the table, held beyond its edges."""
@@ -48,8 +51,11 @@ class SpeedSchedule:
         return float(python(physics.bilinear)(v, a, z, float(v_kmh), float(alpha_pct)))
 
     def to_frame(self) -> pd.DataFrame:
-        rows = [(v, t, self.input_speed_rpm[a][b]) for a, v in enumerate(self.vehicle_speeds_kmh)
-                for b, t in enumerate(self.throttles_pct)]
+        rows = [
+            (v, t, self.input_speed_rpm[a][b])
+            for a, v in enumerate(self.vehicle_speeds_kmh)
+            for b, t in enumerate(self.throttles_pct)
+        ]
         return pd.DataFrame(rows, columns=["vehicle_speed_kmh", self.axis, "input_speed_rpm"])
 
 

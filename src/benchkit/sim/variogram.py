@@ -38,8 +38,31 @@ SPEEDS_KMH = tuple(float(v) for v in range(0, 205, 5))
 #: the table's throttle axis [%]
 THROTTLES_PCT = tuple(float(p) for p in range(0, 101, 5))
 #: shares of the full-load wheel power [%] at which the optimum is found (finer at low power)
-POWER_SHARES_PCT = (0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.5, 8.0, 10.0, 12.5, 15.0, 20.0, 25.0, 30.0, 40.0,
-                    50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
+POWER_SHARES_PCT = (
+    0.25,
+    0.5,
+    1.0,
+    1.5,
+    2.0,
+    3.0,
+    4.0,
+    5.0,
+    6.5,
+    8.0,
+    10.0,
+    12.5,
+    15.0,
+    20.0,
+    25.0,
+    30.0,
+    40.0,
+    50.0,
+    60.0,
+    70.0,
+    80.0,
+    90.0,
+    100.0,
+)
 
 
 def _engine_arrays(eng: Engine):
@@ -58,8 +81,16 @@ def _engine_arrays(eng: Engine):
     return fuel_gps, t_max, t_acc
 
 
-def evaluate_ratios(ratios, v_kmh: float, wheel_power_w: float, *, engine: Engine, cvt_loss, wheel_radius_m: float,
-                    final_drive_ratio: float):
+def evaluate_ratios(
+    ratios,
+    v_kmh: float,
+    wheel_power_w: float,
+    *,
+    engine: Engine,
+    cvt_loss,
+    wheel_radius_m: float,
+    final_drive_ratio: float,
+):
     """Engine speed, engine torque and fuel [g/s] for each ratio at one operating point."""
     fuel_gps, _, t_acc = _engine_arrays(engine)
     ratios = np.asarray(ratios, dtype=float)
@@ -73,11 +104,23 @@ def evaluate_ratios(ratios, v_kmh: float, wheel_power_w: float, *, engine: Engin
     return n, t_e, fuel_gps(n, t_e)
 
 
-def generate_variogram(engine: Engine, cvt_loss, *, wheel_radius_m: float, final_drive_ratio: float,
-                       ratio_min: float, ratio_max: float, force_available, speeds_kmh=SPEEDS_KMH,
-                       throttles_pct=THROTTLES_PCT, power_shares_pct=POWER_SHARES_PCT, n_ratios: int = 120,
-                       min_engine_speed_rpm: float = 1200.0, reserve_pct: float = 10.0,
-                       coast_speed_rpm: float = 1300.0) -> SpeedSchedule:
+def generate_variogram(
+    engine: Engine,
+    cvt_loss,
+    *,
+    wheel_radius_m: float,
+    final_drive_ratio: float,
+    ratio_min: float,
+    ratio_max: float,
+    force_available,
+    speeds_kmh=SPEEDS_KMH,
+    throttles_pct=THROTTLES_PCT,
+    power_shares_pct=POWER_SHARES_PCT,
+    n_ratios: int = 120,
+    min_engine_speed_rpm: float = 1200.0,
+    reserve_pct: float = 10.0,
+    coast_speed_rpm: float = 1300.0,
+) -> SpeedSchedule:
     """The optimal economic variogram over vehicle speed x throttle (see module docstring).
 
     ``force_available(v_mps)`` is the wheel force at full load [N] (the driver's pedal scale).
@@ -90,29 +133,46 @@ def generate_variogram(engine: Engine, cvt_loss, *, wheel_radius_m: float, final
         if v <= 0.0:
             table.append([float(engine.idle_speed_rpm)] * len(alphas))
             continue
-        best = [_best_speed(v, share, ratios, engine, cvt_loss, wheel_radius_m, final_drive_ratio, t_max,
-                            force_available, min_engine_speed_rpm, reserve_pct, coast_speed_rpm)
-                for share in power_shares_pct]
+        best = [
+            _best_speed(
+                v,
+                share,
+                ratios,
+                engine,
+                cvt_loss,
+                wheel_radius_m,
+                final_drive_ratio,
+                t_max,
+                force_available,
+                min_engine_speed_rpm,
+                reserve_pct,
+                coast_speed_rpm,
+            )
+            for share in power_shares_pct
+        ]
         n_opt = np.array([b[0] for b in best])
         a_opt = np.maximum.accumulate(np.array([engine.throttle_for(t, n) for n, t in best]))  # Eq. 1 inverted
         keep = np.concatenate([[True], np.diff(a_opt) > 1e-9])  # strictly increasing for the interpolation
         row = np.interp(alphas, a_opt[keep], n_opt[keep])
         row[alphas <= 0.0] = coast_speed_rpm
         table.append([float(x) for x in row])
-    return SpeedSchedule(list(map(float, speeds_kmh)), [float(a) for a in alphas], table, source="variogram",
-                         axis="throttle_pct")
+    return SpeedSchedule(
+        list(map(float, speeds_kmh)), [float(a) for a in alphas], table, source="variogram", axis="throttle_pct"
+    )
 
 
-def _best_speed(v, share, ratios, engine, cvt_loss, r, i0, t_max, force_available, n_min, reserve_pct,
-                n_coast) -> tuple[float, float]:
+def _best_speed(
+    v, share, ratios, engine, cvt_loss, r, i0, t_max, force_available, n_min, reserve_pct, n_coast
+) -> tuple[float, float]:
     """(engine speed [r/min], engine torque [N·m]) of the cheapest ratio for ``share`` % of the
     full-load wheel power at ``v`` km/h."""
     power = share / 100.0 * force_available(v / 3.6) * v / 3.6
     # the optimum often sits on the lugging limit: try the ratio that gives exactly n_min too
     i_at_min = n_min * RPM_TO_RADS * r / (v / 3.6 * i0)
     ratios = np.union1d(ratios, np.clip([i_at_min], ratios[0], ratios[-1]))
-    n, t_e, fuel = evaluate_ratios(ratios, v, power, engine=engine, cvt_loss=cvt_loss, wheel_radius_m=r,
-                                   final_drive_ratio=i0)
+    n, t_e, fuel = evaluate_ratios(
+        ratios, v, power, engine=engine, cvt_loss=cvt_loss, wheel_radius_m=r, final_drive_ratio=i0
+    )
     reserve = reserve_pct / 100.0 * (1.0 - share / 100.0)
     ok = (n >= n_min) & (n <= engine.max_speed_rpm) & (t_e <= (1.0 - reserve) * t_max(n))
     if ok.any():

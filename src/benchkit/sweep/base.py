@@ -77,8 +77,11 @@ def _vehicle_files(vehicle: Path) -> list[Path]:
 
 def _with_key(exc: InputError, spec: SweepSpec, key: str, value: str) -> InputError:
     """``exc`` with the spec key its path came from (relative paths resolve against the spec's folder)."""
-    note = (f"[{spec.source}: base.{key} = {value!r}, relative to the spec file's folder {spec.folder}/]"
-            if spec.source and not Path(value).is_absolute() else f"[{spec.source}: base.{key} = {value!r}]")
+    note = (
+        f"[{spec.source}: base.{key} = {value!r}, relative to the spec file's folder {spec.folder}/]"
+        if spec.source and not Path(value).is_absolute()
+        else f"[{spec.source}: base.{key} = {value!r}]"
+    )
     return InputError(exc.path, f"{exc.problem} {note}", row=exc.row, channel=exc.channel)
 
 
@@ -100,10 +103,15 @@ def build_base(spec: SweepSpec) -> SweepBase:
         on_schedule = schedule_csv is not None and Path(exc.path) == schedule_csv
         key, value = ("schedule", b.schedule) if on_schedule else ("vehicle", b.vehicle)
         raise (_with_key(exc, spec, key, value) if value else exc) from None
-    parts = {"benchkit": __version__, "model_code": model_code_sha256(), "preset": b.preset, "method": b.method,
-             "map_content_sha256": art.manifest["content_sha256"],
-             "vehicle_files": [_file_sha(p) for p in _vehicle_files(vehicle)] if vehicle else [],
-             "schedule": _file_sha(schedule_csv) if schedule_csv else None}
+    parts = {
+        "benchkit": __version__,
+        "model_code": model_code_sha256(),
+        "preset": b.preset,
+        "method": b.method,
+        "map_content_sha256": art.manifest["content_sha256"],
+        "vehicle_files": [_file_sha(p) for p in _vehicle_files(vehicle)] if vehicle else [],
+        "schedule": _file_sha(schedule_csv) if schedule_csv else None,
+    }
     digest = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
     schedules: dict[str, SpeedSchedule] = {}
     sched_sha: dict[str, str] = {}
@@ -113,8 +121,18 @@ def build_base(spec: SweepSpec) -> SweepBase:
             path = spec.resolve(name)
             schedules[name] = read_schedule_csv(path)
             sched_sha[name] = _file_sha(path)
-    return SweepBase(driveline=dl, lower_loss=look["lower"].torque_loss_nm, upper_loss=look["upper"].torque_loss_nm,
-                     schedule_generated=dl.schedule.source == "variogram", digest=digest,
-                     map_info={"campaign": art.maps.campaign, "version": art.version,
-                               "content_sha256": art.manifest["content_sha256"], "method": b.method},
-                     schedules=schedules, schedule_digests=sched_sha)
+    return SweepBase(
+        driveline=dl,
+        lower_loss=look["lower"].torque_loss_nm,
+        upper_loss=look["upper"].torque_loss_nm,
+        schedule_generated=dl.schedule.source == "variogram",
+        digest=digest,
+        map_info={
+            "campaign": art.maps.campaign,
+            "version": art.version,
+            "content_sha256": art.manifest["content_sha256"],
+            "method": b.method,
+        },
+        schedules=schedules,
+        schedule_digests=sched_sha,
+    )

@@ -20,12 +20,16 @@ def register(app: typer.Typer) -> None:
 def sweep_cmd(
     spec_file: Path = typer.Argument(..., help="Sweep spec (.toml, .yaml): base car and map, parameters, cycles."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: sweeps/<spec name>)."),
-    store: Optional[Path] = typer.Option(None, "--store", help="Result store to reuse and fill (default: <out>/store)."),
+    store: Optional[Path] = typer.Option(
+        None, "--store", help="Result store to reuse and fill (default: <out>/store)."
+    ),
     backend: BackendName = BACKEND,
     workers: int = WORKERS,
     scheduler: Optional[str] = SCHEDULER,
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write the plots."),
-    progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bar (default: on a terminal)."),
+    progress: Optional[bool] = typer.Option(
+        None, "--progress/--no-progress", help="Progress bar (default: on a terminal)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="One JSON object with the manifest on stdout."),
 ) -> None:
     """Forecast every variant of SPEC over its cycles; finished variants are reused on a re-run."""
@@ -58,11 +62,15 @@ def sweep_cmd(
     try:
         manifest = write_outputs(spec, res, out, plots=plots)
     except OSError as exc:
-        fail(f"{output_error(out, exc)}; the finished variants are kept in {store_dir}: run the same command again "
-             "to write the outputs")
-    err(f"sweep {spec.name}: {manifest['variants']} variants x {len(spec.run.cycles)} cycle(s) = {res.rows} rows "
+        fail(
+            f"{output_error(out, exc)}; the finished variants are kept in {store_dir}: run the same command again "
+            "to write the outputs"
+        )
+    err(
+        f"sweep {spec.name}: {manifest['variants']} variants x {len(spec.run.cycles)} cycle(s) = {res.rows} rows "
         f"on {be.name} ({be.workers} worker{'s' if be.workers != 1 else ''}): {res.computed} computed, "
-        f"{res.reused} reused, {res.failed} failed, {res.seconds:.1f} s")
+        f"{res.reused} reused, {res.failed} failed, {res.seconds:.1f} s"
+    )
     for b in manifest["best"]:
         params = ", ".join(f"{p}={b[p]}" for p in res.swept)
         result(f"  best on {b['cycle']}: {b['l_per_100km']:.3f} L/100 km ({params})", as_json)

@@ -60,20 +60,32 @@ def _schedule(x) -> str | None:
     return None if ok else f"must be 'optimal' or a schedule CSV path, got {x!r}"
 
 
-PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
-    Parameter("mass_kg", "kg", "batch", True, _car_range("mass_kg"), "test mass"),
-    Parameter("final_drive_ratio", "-", "batch", True, _car_range("final_drive_ratio"),
-              "intermediate x final drive ratio"),
-    Parameter("ratio_min", "-", "batch", True, _car_range("ratio_min"), "smallest CVT ratio (overdrive end, Eq. 16)"),
-    Parameter("ratio_max", "-", "batch", True, _car_range("ratio_max"), "largest CVT ratio (launch end, Eq. 16)"),
-    Parameter("map_bound", "-", "batch", False, _bound, "CVT loss map: lower, mean or upper bound (Eq. 42)"),
-    Parameter("loss_blend", "-", "batch", True, _blend, "between the bound maps: -1 lower, 0 mean, +1 upper"),
-    Parameter("schedule_speed_scale", "-", "batch", True, _positive, "factor on the schedule's target input speed"),
-    Parameter("road_load_scale", "-", "batch", True, _non_negative, "factor on the road-load coefficients"),
-    Parameter("engine_scale", "-", "group", True, _positive,
-              "engine scaled in torque (and fuel) by this factor, speeds kept; the optimal schedule is regenerated"),
-    Parameter("schedule", "-", "group", False, _schedule, "'optimal' (benchkit's variogram) or a schedule CSV"),
-)}
+PARAMETERS: dict[str, Parameter] = {
+    p.name: p
+    for p in (
+        Parameter("mass_kg", "kg", "batch", True, _car_range("mass_kg"), "test mass"),
+        Parameter(
+            "final_drive_ratio", "-", "batch", True, _car_range("final_drive_ratio"), "intermediate x final drive ratio"
+        ),
+        Parameter(
+            "ratio_min", "-", "batch", True, _car_range("ratio_min"), "smallest CVT ratio (overdrive end, Eq. 16)"
+        ),
+        Parameter("ratio_max", "-", "batch", True, _car_range("ratio_max"), "largest CVT ratio (launch end, Eq. 16)"),
+        Parameter("map_bound", "-", "batch", False, _bound, "CVT loss map: lower, mean or upper bound (Eq. 42)"),
+        Parameter("loss_blend", "-", "batch", True, _blend, "between the bound maps: -1 lower, 0 mean, +1 upper"),
+        Parameter("schedule_speed_scale", "-", "batch", True, _positive, "factor on the schedule's target input speed"),
+        Parameter("road_load_scale", "-", "batch", True, _non_negative, "factor on the road-load coefficients"),
+        Parameter(
+            "engine_scale",
+            "-",
+            "group",
+            True,
+            _positive,
+            "engine scaled in torque (and fuel) by this factor, speeds kept; the optimal schedule is regenerated",
+        ),
+        Parameter("schedule", "-", "group", False, _schedule, "'optimal' (benchkit's variogram) or a schedule CSV"),
+    )
+}
 
 
 def check_variant(params: dict, ratio_min: float, ratio_max: float) -> str:

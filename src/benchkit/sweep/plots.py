@@ -61,12 +61,15 @@ def plot_best(best: pd.DataFrame, swept: list[str], path: str | Path) -> Path:
     """The best variants of each cycle as bars labelled with their parameters."""
     plt = _plt()
     cycles = list(best["cycle"].unique()) or ["(none)"]
-    fig, axes = plt.subplots(1, len(cycles), figsize=(7.5 * len(cycles), 0.42 * max(len(best) / len(cycles), 3) + 1.5),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(cycles), figsize=(7.5 * len(cycles), 0.42 * max(len(best) / len(cycles), 3) + 1.5), squeeze=False
+    )
     for ax, cycle in zip(axes.flat, cycles):
         g = best[best["cycle"] == cycle].iloc[::-1]
-        labels = [", ".join(f"{p}={r[p]:.4g}" if isinstance(r[p], float) else f"{p}={r[p]}" for p in swept)
-                  for _, r in g.iterrows()]
+        labels = [
+            ", ".join(f"{p}={r[p]:.4g}" if isinstance(r[p], float) else f"{p}={r[p]}" for p in swept)
+            for _, r in g.iterrows()
+        ]
         ax.barh(range(len(g)), g["l_per_100km"], color="tab:green")
         ax.set_yticks(range(len(g)), labels, fontsize=7)
         if len(g):

@@ -93,9 +93,18 @@ def plan(spec: SweepSpec, base: SweepBase) -> pd.DataFrame:
             keyed = dict(eff)
             if eff["schedule"] in base.schedule_digests:  # a CSV: its content, not its path
                 keyed["schedule"] = "sha256:" + base.schedule_digests[eff["schedule"]]
-            rows.append({"variant_id": vid, "cycle": cyc.name, "mode": spec.run.mode,
-                         "variant_key": variant_key(base.digest, csha, spec.run.mode, spec.run.dt_s, keyed),
-                         **eff, "_cycle": cyc, "_params": params, "_problem": check_variant(params, eff["ratio_min"], eff["ratio_max"])})
+            rows.append(
+                {
+                    "variant_id": vid,
+                    "cycle": cyc.name,
+                    "mode": spec.run.mode,
+                    "variant_key": variant_key(base.digest, csha, spec.run.mode, spec.run.dt_s, keyed),
+                    **eff,
+                    "_cycle": cyc,
+                    "_params": params,
+                    "_problem": check_variant(params, eff["ratio_min"], eff["ratio_max"]),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -120,9 +129,11 @@ def check_results(table: pd.DataFrame, swept: list[str]) -> None:
         k = int(np.flatnonzero(bad)[0])
         rec = ran.iloc[k]
         params = ", ".join(f"{p}={rec[p]}" for p in swept)
-        raise ValueError(f"variant {rec['variant_id']} on {rec['cycle']} ({params}) has no error but a non-finite "
-                         f"{nonfinite_named(ran, k, NUMERIC_COLUMNS)}: a sweep never writes one as a result; nothing "
-                         "written (a benchkit bug: please report it)")
+        raise ValueError(
+            f"variant {rec['variant_id']} on {rec['cycle']} ({params}) has no error but a non-finite "
+            f"{nonfinite_named(ran, k, NUMERIC_COLUMNS)}: a sweep never writes one as a result; nothing "
+            "written (a benchkit bug: please report it)"
+        )
 
 
 def _chunk_size(spec: SweepSpec, n: int, workers: int) -> int:
@@ -139,13 +150,28 @@ def make_tasks(spec: SweepSpec, base: SweepBase, todo: pd.DataFrame, workers: in
         sched_arg = sched if "schedule" in grp["_params"].iloc[0] else None
         batch = [(r["variant_key"], {k: r[k] for k in BATCH_PARAMETERS}) for r in grp.to_dict("records")]
         for i in range(0, len(batch), size):
-            tasks.append(ChunkTask(base=base, engine_scale=float(scale), schedule=sched_arg, cycle=grp["_cycle"].iloc[0],
-                                   mode=spec.run.mode, dt_s=spec.run.dt_s, variants=tuple(batch[i:i + size])))
+            tasks.append(
+                ChunkTask(
+                    base=base,
+                    engine_scale=float(scale),
+                    schedule=sched_arg,
+                    cycle=grp["_cycle"].iloc[0],
+                    mode=spec.run.mode,
+                    dt_s=spec.run.dt_s,
+                    variants=tuple(batch[i : i + size]),
+                )
+            )
     return tasks
 
 
-def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
-              on_progress: Callable[[int, int], None] | None = None, base: SweepBase | None = None) -> SweepResult:
+def run_sweep(
+    spec: SweepSpec,
+    backend: Backend,
+    store: ResultStore,
+    *,
+    on_progress: Callable[[int, int], None] | None = None,
+    base: SweepBase | None = None,
+) -> SweepResult:
     """Run ``spec`` on ``backend``, reusing and filling ``store``; see the module docstring.
 
     ``on_progress(done, total)`` is called with variant-cycle rows as tasks finish.
@@ -179,9 +205,14 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
     try:
         for out in backend.imap_unordered(run_chunk, tasks):
             task = tasks[out.index]
-            rows: list[dict[str, Any]] = out.result if not out.error else [
-                {"variant_key": k, **dict.fromkeys(RESULT_COLUMNS, np.nan), "error": f"task failed: {out.error}"}
-                for k, _ in task.variants]
+            rows: list[dict[str, Any]] = (
+                out.result
+                if not out.error
+                else [
+                    {"variant_key": k, **dict.fromkeys(RESULT_COLUMNS, np.nan), "error": f"task failed: {out.error}"}
+                    for k, _ in task.variants
+                ]
+            )
             unsaved += rows
             if time.perf_counter() - last_save >= SAVE_EVERY_S:
                 store.put(unsaved)
@@ -199,6 +230,14 @@ def run_sweep(spec: SweepSpec, backend: Backend, store: ResultStore, *,
     table = finite_or_nan(table[list(TABLE_COLUMNS)].copy(), table["error"] != "")  # a failed row: NaN, not ±inf
     check_results(table, list(spec.parameters))
     computed = len(todo)
-    return SweepResult(table=table, swept=list(spec.parameters), computed=computed, reused=reused,
-                       failed=int((table["error"] != "").sum()), tasks=len(tasks),
-                       seconds=time.perf_counter() - t0, backend=backend.describe(), map_info=base.map_info)
+    return SweepResult(
+        table=table,
+        swept=list(spec.parameters),
+        computed=computed,
+        reused=reused,
+        failed=int((table["error"] != "").sum()),
+        tasks=len(tasks),
+        seconds=time.perf_counter() - t0,
+        backend=backend.describe(),
+        map_info=base.map_info,
+    )

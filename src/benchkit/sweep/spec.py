@@ -173,10 +173,15 @@ class SweepSpec(BaseModel):
             raise ValueError("sweep map_bound or loss_blend, not both (both set the CVT loss map)")
         n = self.n_variants
         if n > MAX_VARIANTS:
-            how = (" x ".join(f"{k} {self._count(v)}" for k, v in self.parameters.items())
-                   if self.design.kind == "grid" else f"lhs samples {self.design.samples}")
-            raise ValueError(f"the design has {n:,} variants ({how}), more than the {MAX_VARIANTS:,} a sweep may have: "
-                             "use fewer values, or design kind 'lhs' with fewer samples")
+            how = (
+                " x ".join(f"{k} {self._count(v)}" for k, v in self.parameters.items())
+                if self.design.kind == "grid"
+                else f"lhs samples {self.design.samples}"
+            )
+            raise ValueError(
+                f"the design has {n:,} variants ({how}), more than the {MAX_VARIANTS:,} a sweep may have: "
+                "use fewer values, or design kind 'lhs' with fewer samples"
+            )
         return self
 
     @staticmethod
@@ -226,7 +231,9 @@ def read_spec(path: str | Path) -> SweepSpec:
         try:
             import yaml
         except ImportError:
-            raise InputError(path, "YAML specs need PyYAML: pip install 'benchkit[yaml]' (or write the spec as TOML)") from None
+            raise InputError(
+                path, "YAML specs need PyYAML: pip install 'benchkit[yaml]' (or write the spec as TOML)"
+            ) from None
         try:
             raw = yaml.safe_load(text)
         except yaml.YAMLError as exc:

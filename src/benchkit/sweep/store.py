@@ -36,8 +36,13 @@ def cycle_digest(cycle: Cycle) -> str:
 
 def variant_key(base_digest: str, cycle_sha: str, mode: str, dt_s: float, params: dict) -> str:
     """The content address of one variant on one cycle (parameters with their effective values)."""
-    doc = {"base": base_digest, "cycle": cycle_sha, "mode": mode, "dt_s": repr(float(dt_s)),
-           "params": {k: (repr(float(v)) if not isinstance(v, str) else v) for k, v in sorted(params.items())}}
+    doc = {
+        "base": base_digest,
+        "cycle": cycle_sha,
+        "mode": mode,
+        "dt_s": repr(float(dt_s)),
+        "params": {k: (repr(float(v)) if not isinstance(v, str) else v) for k, v in sorted(params.items())},
+    }
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
@@ -57,8 +62,10 @@ class ResultStore:
         """
         rows: dict[str, dict] = {}
         for f in sorted(self.folder.glob("chunk-*.parquet")):
-            advice = (f"delete this file and run the same command again (its variants are computed again; "
-                      f"the other stored results in {self.folder} are kept)")
+            advice = (
+                f"delete this file and run the same command again (its variants are computed again; "
+                f"the other stored results in {self.folder} are kept)"
+            )
             df = read_parquet(f, if_broken=advice)
             if "variant_key" not in df.columns or "error" not in df.columns:
                 raise InputError(f, f"not a sweep result-store file (no variant_key or error column): {advice}")
@@ -66,10 +73,16 @@ class ResultStore:
             bad = nonfinite(df, values).any(axis=1) | (df["error"] != "").to_numpy()
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])
-                why = f"a non-finite {nonfinite_named(df, k, values)}" if df["error"].iloc[k] == "" else \
-                    f"the error {df['error'].iloc[k]!r}"
-                raise InputError(f, f"stored row {k + 1} (variant key {str(df['variant_key'].iloc[k])[:12]}) has {why}, "
-                                    f"but the store holds only results: {advice}")
+                why = (
+                    f"a non-finite {nonfinite_named(df, k, values)}"
+                    if df["error"].iloc[k] == ""
+                    else f"the error {df['error'].iloc[k]!r}"
+                )
+                raise InputError(
+                    f,
+                    f"stored row {k + 1} (variant key {str(df['variant_key'].iloc[k])[:12]}) has {why}, "
+                    f"but the store holds only results: {advice}",
+                )
             for rec in df.to_dict("records"):
                 rows[rec["variant_key"]] = rec
         return rows

@@ -49,8 +49,12 @@ _GROUP_CACHE: OrderedDict = OrderedDict()  # per process: a group's driveline is
 
 def group_driveline(base: SweepBase, engine_scale: float, schedule: str | None) -> Driveline:
     """The base driveline with the group's engine and schedule (cached per process)."""
-    key = (base.digest, engine_scale, schedule,
-           base.schedule_digests.get(schedule) if schedule is not None else None)  # a CSV by content
+    key = (
+        base.digest,
+        engine_scale,
+        schedule,
+        base.schedule_digests.get(schedule) if schedule is not None else None,
+    )  # a CSV by content
     if key in _GROUP_CACHE:
         _GROUP_CACHE.move_to_end(key)
         return _GROUP_CACHE[key]
@@ -73,8 +77,15 @@ def group_driveline(base: SweepBase, engine_scale: float, schedule: str | None) 
 def _simulate(dl: Driveline, task: ChunkTask, variants: list[dict]):
     # the keys are BATCH_PARAMETERS, each a keyword of simulate_batch taking one value per variant
     kw: dict[str, Any] = {name: np.array([v[name] for v in variants], dtype=float) for name in BATCH_PARAMETERS}
-    return simulate_batch(dl, task.cycle, task.mode, lower_loss=task.base.lower_loss,
-                          upper_loss=task.base.upper_loss, dt_s=task.dt_s, **kw)
+    return simulate_batch(
+        dl,
+        task.cycle,
+        task.mode,
+        lower_loss=task.base.lower_loss,
+        upper_loss=task.base.upper_loss,
+        dt_s=task.dt_s,
+        **kw,
+    )
 
 
 def nonfinite(frame: pd.DataFrame, columns: Sequence[str] = VALUE_COLUMNS) -> np.ndarray:
@@ -100,8 +111,10 @@ def _rows(keys, frame) -> list[dict]:
     the columns): it is recorded with the reason, never as a result."""
     res = frame[list(RESULT_COLUMNS)].reset_index(drop=True)
     problems = simulation_problems(res)
-    return [{"variant_key": key, **rec, "error": problem}
-            for key, rec, problem in zip(keys, res.to_dict("records"), problems)]
+    return [
+        {"variant_key": key, **rec, "error": problem}
+        for key, rec, problem in zip(keys, res.to_dict("records"), problems)
+    ]
 
 
 def _failed(key: str, error: str) -> dict:

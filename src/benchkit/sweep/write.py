@@ -21,23 +21,38 @@ def write_outputs(spec: SweepSpec, res: SweepResult, out: Path, *, plots: bool =
     """``results.parquet``, ``summary.csv``, ``best.csv``, plots and ``sweep.json``; returns the manifest."""
     summary = parameter_effects(res.table, res.swept)
     best = best_variants(res.table, res.swept)
-    files = [atomic_write_parquet(out / "results.parquet", res.table),
-             atomic_write_text(out / "summary.csv", summary.to_csv(index=False)),
-             atomic_write_text(out / "best.csv", best.to_csv(index=False))]
+    files = [
+        atomic_write_parquet(out / "results.parquet", res.table),
+        atomic_write_text(out / "summary.csv", summary.to_csv(index=False)),
+        atomic_write_text(out / "best.csv", best.to_csv(index=False)),
+    ]
     if plots:
-        files += [plot_parameter_effects(res.table, res.swept, out / "plots" / "fuel_vs_parameters.png"),
-                  plot_best(best, res.swept, out / "plots" / "best_variants.png")]
+        files += [
+            plot_parameter_effects(res.table, res.swept, out / "plots" / "fuel_vs_parameters.png"),
+            plot_best(best, res.swept, out / "plots" / "best_variants.png"),
+        ]
     spec_bytes = Path(spec.source).read_bytes() if spec.source else b""
     errors = res.table.loc[res.table["error"] != "", ["variant_id", "cycle", "error"]]
     manifest = {
-        "benchkit_version": __version__, "spec": spec.model_dump(mode="json"), "spec_file": spec.source,
-        "spec_sha256": hashlib.sha256(spec_bytes).hexdigest(), "map": res.map_info, "backend": res.backend,
-        "variants": int(res.table["variant_id"].nunique()), "rows": res.rows, "computed": res.computed,
-        "reused": res.reused, "failed": res.failed, "tasks": res.tasks, "seconds": round(res.seconds, 3),
+        "benchkit_version": __version__,
+        "spec": spec.model_dump(mode="json"),
+        "spec_file": spec.source,
+        "spec_sha256": hashlib.sha256(spec_bytes).hexdigest(),
+        "map": res.map_info,
+        "backend": res.backend,
+        "variants": int(res.table["variant_id"].nunique()),
+        "rows": res.rows,
+        "computed": res.computed,
+        "reused": res.reused,
+        "failed": res.failed,
+        "tasks": res.tasks,
+        "seconds": round(res.seconds, 3),
         "seconds_per_computed_row": round(res.seconds / res.computed, 4) if res.computed else None,
-        "trace_limit_s": TRACE_LIMIT_S, "columns": list(TABLE_COLUMNS),
+        "trace_limit_s": TRACE_LIMIT_S,
+        "columns": list(TABLE_COLUMNS),
         "failures": errors.head(50).to_dict("records"),
-        "best": best.groupby("cycle").head(1).to_dict("records"), "files": [str(f) for f in files],
+        "best": best.groupby("cycle").head(1).to_dict("records"),
+        "files": [str(f) for f in files],
     }
     atomic_write_json(out / "sweep.json", manifest)
     return manifest

@@ -58,8 +58,21 @@ FUEL_MAP_MIN_TORQUE_NM = -250.0
 TORQUE_CONVERTER = {
     "speed_ratio": [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.86, 0.9, 0.94, 0.97],
     "torque_ratio": [2.1, 1.97, 1.84, 1.71, 1.58, 1.45, 1.33, 1.2, 1.08, 1.0, 1.0, 1.0, 1.0],
-    "capacity_factor_rpm_per_sqrt_nm": [155.0, 155.5, 156.5, 158.0, 160.0, 163.0, 167.0, 173.0, 185.0, 198.0,
-                                        215.0, 260.0, 360.0],
+    "capacity_factor_rpm_per_sqrt_nm": [
+        155.0,
+        155.5,
+        156.5,
+        158.0,
+        160.0,
+        163.0,
+        167.0,
+        173.0,
+        185.0,
+        198.0,
+        215.0,
+        260.0,
+        360.0,
+    ],
 }
 
 
@@ -128,8 +141,13 @@ def build_engine() -> EngineTables:
     for n, row in zip(speeds, rows):
         f0 = abs(motoring_torque_nm(n)) * n * RPM_TO_RADS / (INDICATED_EFFICIENCY_CLOSED * LHV_J_PER_G)
         z.append(tuple(_g6(v) for v in [0.5 * f0, f0] + [s * f for f in row]))
-    return EngineTables(tuple(speeds), tuple(_g6(s * t) for t in t_max), tuple(_g6(motoring_torque_nm(n)) for n in speeds),
-                        Table(tuple(speeds), tuple(_g6(t) for t in t_axis), tuple(z)), s)
+    return EngineTables(
+        tuple(speeds),
+        tuple(_g6(s * t) for t in t_max),
+        tuple(_g6(motoring_torque_nm(n)) for n in speeds),
+        Table(tuple(speeds), tuple(_g6(t) for t in t_axis), tuple(z)),
+        s,
+    )
 
 
 #: TCU table axes: vehicle speed [km/h] and throttle opening alpha [%]
@@ -149,8 +167,11 @@ def tcu_input_speed_rpm(v_kmh: float, alpha_pct: float) -> float:
 
 def tcu_table() -> Table:
     """The TCU's table on :data:`TCU_SPEEDS_KMH` x :data:`TCU_THROTTLES_PCT`, rounded to 0.1 r/min."""
-    return Table(TCU_SPEEDS_KMH, TCU_THROTTLES_PCT,
-                 tuple(tuple(round(tcu_input_speed_rpm(v, a), 1) for a in TCU_THROTTLES_PCT) for v in TCU_SPEEDS_KMH))
+    return Table(
+        TCU_SPEEDS_KMH,
+        TCU_THROTTLES_PCT,
+        tuple(tuple(round(tcu_input_speed_rpm(v, a), 1) for a in TCU_THROTTLES_PCT) for v in TCU_SPEEDS_KMH),
+    )
 
 
 def ratio_for_input_speed(n_rpm: float, v_kmh: float) -> float:
@@ -172,18 +193,30 @@ def vehicle_doc(standstill: dict) -> dict:
     """``vehicle.json`` (contract section 3) from this module's numbers."""
     return {
         "name": "virtual-drum car (modelled on the paper's test car)",
-        "curb_mass_kg": CURB_MASS_KG, "payload_kg": PAYLOAD_KG, "wheel_radius_m": WHEEL_RADIUS_M,
-        "final_drive_ratio": FINAL_DRIVE, "ratio_min": RATIO_MIN, "ratio_max": RATIO_MAX,
+        "curb_mass_kg": CURB_MASS_KG,
+        "payload_kg": PAYLOAD_KG,
+        "wheel_radius_m": WHEEL_RADIUS_M,
+        "final_drive_ratio": FINAL_DRIVE,
+        "ratio_min": RATIO_MIN,
+        "ratio_max": RATIO_MAX,
         "road_load": {"f0_n": ROAD_F0_N, "f1_n_per_kmh": ROAD_F1_N_PER_KMH, "f2_n_per_kmh2": ROAD_F2_N_PER_KMH2},
         "inertia_kgm2": {"engine": J_ENGINE, "cvt_input": J_CVT_IN, "cvt_output": J_CVT_OUT, "wheel": J_WHEEL},
-        "n_wheels": N_WHEELS, "tcc_lock_kmh": TCC_LOCK_KMH, "tcc_unlock_kmh": TCC_UNLOCK_KMH,
-        "idle_speed_rpm": IDLE_RPM, "standstill": dict(standstill), "fuel_density_kg_per_l": FUEL_DENSITY_KG_PER_L,
-        "engine": {"fuel_map": "engine_fuel_map.csv", "full_load": "engine_full_load.csv",
-                   "accessory_torque_nm": [list(p) for p in ACCESSORY_NM], "fuel_cutoff_rpm": FUEL_CUTOFF_RPM},
+        "n_wheels": N_WHEELS,
+        "tcc_lock_kmh": TCC_LOCK_KMH,
+        "tcc_unlock_kmh": TCC_UNLOCK_KMH,
+        "idle_speed_rpm": IDLE_RPM,
+        "standstill": dict(standstill),
+        "fuel_density_kg_per_l": FUEL_DENSITY_KG_PER_L,
+        "engine": {
+            "fuel_map": "engine_fuel_map.csv",
+            "full_load": "engine_full_load.csv",
+            "accessory_torque_nm": [list(p) for p in ACCESSORY_NM],
+            "fuel_cutoff_rpm": FUEL_CUTOFF_RPM,
+        },
         "cvt_schedule": "cvt_schedule.csv",
         "torque_converter": {k: list(v) for k, v in TORQUE_CONVERTER.items()},
         "notes": "written by benchkit's virtual drum (benchkit.virtual.car): the test car of Lei et al. with "
-                 "the assumptions stated there",
+        "the assumptions stated there",
     }
 
 

@@ -48,8 +48,17 @@ from benchkit.virtual.cvt_loss import BENCH_OIL_C, BENCH_SPEEDS_RPM, CvtLoss
 from benchkit.virtual.drum_cycles import trace
 from benchkit.virtual.drum_sim import CarTruth, Run, real_tcu, simulate
 
-__all__ = ["BENCH_OIL_C", "BENCH_SPEEDS_RPM", "EFFECTS", "PAPER_CONDITIONS", "STANDSTILL_MODES", "DrumConfig",
-           "DrumEffects", "car_truth", "write_drum_folder"]
+__all__ = [
+    "BENCH_OIL_C",
+    "BENCH_SPEEDS_RPM",
+    "EFFECTS",
+    "PAPER_CONDITIONS",
+    "STANDSTILL_MODES",
+    "DrumConfig",
+    "DrumEffects",
+    "car_truth",
+    "write_drum_folder",
+]
 
 EFFECTS = ("oil_temperature", "ratio_tracking", "speed_interpolation", "engine_map", "road_load")
 STANDSTILL_MODES = ("drive", "neutral")
@@ -70,8 +79,16 @@ class DrumEffects:
 
 
 #: the paper's conditions (Tables 4 and 5): cycles with the human driver, constant speeds both ways
-PAPER_CONDITIONS = (("nedc", "driver"), ("hwfet", "driver"), ("const60", "cruise"), ("const60", "driver"),
-                    ("const90", "cruise"), ("const90", "driver"), ("const120", "cruise"), ("const120", "driver"))
+PAPER_CONDITIONS = (
+    ("nedc", "driver"),
+    ("hwfet", "driver"),
+    ("const60", "cruise"),
+    ("const60", "driver"),
+    ("const90", "cruise"),
+    ("const90", "driver"),
+    ("const120", "cruise"),
+    ("const120", "driver"),
+)
 
 
 @dataclass(frozen=True)
@@ -107,10 +124,15 @@ class DrumConfig:
 def car_truth(effects: DrumEffects, cfg: DrumConfig | None = None) -> CarTruth:
     """The car with ``effects`` (its TCU runs :func:`drum_sim.real_tcu` of the written table)."""
     cfg = cfg or DrumConfig()
-    return CarTruth(engine=C.build_engine(), tcu=real_tcu(C.tcu_table(), effects.ratio_tracking),
-                    loss=CvtLoss(effects.oil_temperature, effects.speed_interpolation), engine_bias=effects.engine_map,
-                    road_error=effects.road_load, standstill_mode=cfg.standstill,
-                    standstill_drag_nm=cfg.standstill_drag_nm)
+    return CarTruth(
+        engine=C.build_engine(),
+        tcu=real_tcu(C.tcu_table(), effects.ratio_tracking),
+        loss=CvtLoss(effects.oil_temperature, effects.speed_interpolation),
+        engine_bias=effects.engine_map,
+        road_error=effects.road_load,
+        standstill_mode=cfg.standstill,
+        standstill_drag_nm=cfg.standstill_drag_nm,
+    )
 
 
 def drive(car: CarTruth, condition: str, mode: str, oil_start_c: float) -> Run:
@@ -122,18 +144,22 @@ def drive(car: CarTruth, condition: str, mode: str, oil_start_c: float) -> Run:
 def _noisy(log: dict, rng: np.random.Generator, cfg: DrumConfig) -> pd.DataFrame:
     n = len(log["time_s"])
     v = log["vehicle_speed_kmh"]
-    return pd.DataFrame({
-        "time_s": np.round(log["time_s"], 3),
-        "vehicle_speed_kmh": np.round(np.maximum(v + rng.normal(0, 0.05, n), 0.0), 3),
-        "engine_speed_rpm": np.round(np.maximum(log["engine_speed_rpm"] + rng.normal(0, 2.0, n), 0.0), 1),
-        "engine_torque_nm": np.round(log["engine_torque_nm"] + rng.normal(0, cfg.torque_noise_nm, n), 2),
-        "throttle_pct": np.round(np.clip(log["throttle_pct"], 0, 100), 2),
-        "cvt_ratio": np.round(log["cvt_ratio"], 4),
-        "oil_temp_c": np.round(log["oil_temp_c"] + rng.normal(0, 0.1, n), 2),
-        "fuel_rate_lph": np.round(np.maximum(log["fuel_rate_lph"] * rng.normal(1.0, cfg.fuel_noise_rel, n), 0.0), 4),
-        "tcc_locked": log["tcc_locked"].astype(int),
-        "distance_km": np.round(log["distance_km"], 5),
-    })
+    return pd.DataFrame(
+        {
+            "time_s": np.round(log["time_s"], 3),
+            "vehicle_speed_kmh": np.round(np.maximum(v + rng.normal(0, 0.05, n), 0.0), 3),
+            "engine_speed_rpm": np.round(np.maximum(log["engine_speed_rpm"] + rng.normal(0, 2.0, n), 0.0), 1),
+            "engine_torque_nm": np.round(log["engine_torque_nm"] + rng.normal(0, cfg.torque_noise_nm, n), 2),
+            "throttle_pct": np.round(np.clip(log["throttle_pct"], 0, 100), 2),
+            "cvt_ratio": np.round(log["cvt_ratio"], 4),
+            "oil_temp_c": np.round(log["oil_temp_c"] + rng.normal(0, 0.1, n), 2),
+            "fuel_rate_lph": np.round(
+                np.maximum(log["fuel_rate_lph"] * rng.normal(1.0, cfg.fuel_noise_rel, n), 0.0), 4
+            ),
+            "tcc_locked": log["tcc_locked"].astype(int),
+            "distance_km": np.round(log["distance_km"], 5),
+        }
+    )
 
 
 def _measured_l_per_100km(log: dict) -> float:
@@ -173,15 +199,39 @@ def write_drum_folder(cfg: DrumConfig, folder: str | Path, *, overwrite: bool = 
             r0 = drive(clean, cond, mode, start) if any_effect else r
             name = f"tests/{cond}_{mode}_{k + 1}.csv"
             _noisy(r.log, rng, cfg).to_csv(tmp / name, index=False)
-            rows.append({"file": name, "condition": cond, "mode": mode,
-                         "repeat": 1 + sum(1 for x in rows if (x["condition"], x["mode"]) == (cond, mode))})
+            rows.append(
+                {
+                    "file": name,
+                    "condition": cond,
+                    "mode": mode,
+                    "repeat": 1 + sum(1 for x in rows if (x["condition"], x["mode"]) == (cond, mode)),
+                }
+            )
             with_, without = _measured_l_per_100km(r.log), _measured_l_per_100km(r0.log)
-            truth.append({"file": name, "condition": cond, "mode": mode, "oil_start_c": start,
-                          "l_per_100km": with_, "l_per_100km_without_effects": without,
-                          "effect_pct": 100.0 * (with_ - without) / without,
-                          "oil_temp_range_c": [float(r.log["oil_temp_c"].min()), float(r.log["oil_temp_c"].max())]})
+            truth.append(
+                {
+                    "file": name,
+                    "condition": cond,
+                    "mode": mode,
+                    "oil_start_c": start,
+                    "l_per_100km": with_,
+                    "l_per_100km_without_effects": without,
+                    "effect_pct": 100.0 * (with_ - without) / without,
+                    "oil_temp_range_c": [float(r.log["oil_temp_c"].min()), float(r.log["oil_temp_c"].max())],
+                }
+            )
         pd.DataFrame(rows).to_csv(tmp / "tests.csv", index=False)
-        (tmp / "virtual_truth.json").write_text(json.dumps({
-            "effects": asdict(cfg.effects), "seed": cfg.seed, "standstill": cfg.standstill_doc,
-            "drum": "benchkit.virtual independent car (no benchkit.sim code)", "tests": truth}, indent=2) + "\n")
+        (tmp / "virtual_truth.json").write_text(
+            json.dumps(
+                {
+                    "effects": asdict(cfg.effects),
+                    "seed": cfg.seed,
+                    "standstill": cfg.standstill_doc,
+                    "drum": "benchkit.virtual independent car (no benchkit.sim code)",
+                    "tests": truth,
+                },
+                indent=2,
+            )
+            + "\n"
+        )
     return {"path": str(folder), "tests": len(rows), "effects": asdict(cfg.effects), "truth": truth}

@@ -57,5 +57,7 @@ def trace(name: str) -> tuple[np.ndarray, np.ndarray]:
         t, v = trace("udds")
         bag3 = t <= 505.0
         return np.concatenate([t, t[-1] + t[bag3][1:]]), np.concatenate([v, v[bag3][1:]])  # one seam sample
-    raise ValueError(f"the virtual drum has no cycle '{name}'; it drives nedc, udc, eudc, hwfet, udds, ftp75, "
-                     f"us06, wltc and const<v>")
+    raise ValueError(
+        f"the virtual drum has no cycle '{name}'; it drives nedc, udc, eudc, hwfet, udds, ftp75, "
+        f"us06, wltc and const<v>"
+    )

@@ -50,8 +50,7 @@ class PreviewDriver:
         u = v_mps * 3.6
         return self.p.belief_f0_n + self.p.belief_f2_n_per_kmh2 * u * u if u > 0.1 else 0.0
 
-    def step(self, dt_s: float, v_mps: float, x_m: float, v_ahead_mps: float, x_ref_m: float,
-             standing: bool) -> float:
+    def step(self, dt_s: float, v_mps: float, x_m: float, v_ahead_mps: float, x_ref_m: float, standing: bool) -> float:
         """The wheel-force request [N] after this step."""
         p = self.p
         if standing or v_ahead_mps <= 0.0:  # stopping or stopped: aim at the stop, start again with no distance debt
@@ -60,7 +59,7 @@ class PreviewDriver:
             self.force_n = 0.0
             return 0.0
         e_x = max(-p.max_distance_error_m, min(p.max_distance_error_m, x_ref_m - x_m - self.distance_offset_m))
-        a_cmd = (v_ahead_mps - v_mps) / p.preview_s + p.distance_gain * e_x / p.preview_s ** 2
+        a_cmd = (v_ahead_mps - v_mps) / p.preview_s + p.distance_gain * e_x / p.preview_s**2
         want = p.mass_belief_kg * a_cmd + self.belief_road_n(v_mps)
         self.force_n += (want - self.force_n) * min(1.0, dt_s / p.pedal_lag_s)
         return self.force_n

@@ -52,8 +52,18 @@ IDLE_GAIN_NM_PER_RPM = 0.15
 EFFICIENCY_BELIEF = 0.92
 CONST_PREROLL_S = 40.0
 BRAKE_RELEASE_LEAD_S = 0.3
-LOG_COLUMNS = ("time_s", "vehicle_speed_kmh", "engine_speed_rpm", "engine_torque_nm", "throttle_pct", "cvt_ratio",
-               "oil_temp_c", "fuel_rate_lph", "tcc_locked", "distance_km")
+LOG_COLUMNS = (
+    "time_s",
+    "vehicle_speed_kmh",
+    "engine_speed_rpm",
+    "engine_torque_nm",
+    "throttle_pct",
+    "cvt_ratio",
+    "oil_temp_c",
+    "fuel_rate_lph",
+    "tcc_locked",
+    "distance_km",
+)
 
 
 @dataclass(frozen=True)
@@ -69,7 +79,9 @@ class OilModel:
 
     def rate(self, theta: float, loss_w: float, v_kmh: float) -> float:
         h_air = self.air_w_per_k + self.air_w_per_k_per_kmh * v_kmh
-        return (loss_w + self.warmer_w_per_k * (self.coolant_c - theta) - h_air * (theta - self.air_c)) / self.heat_capacity_j_per_k
+        return (
+            loss_w + self.warmer_w_per_k * (self.coolant_c - theta) - h_air * (theta - self.air_c)
+        ) / self.heat_capacity_j_per_k
 
 
 class TorqueConverter:
@@ -145,13 +157,18 @@ class Run:
         return 100.0 * self.fuel_l / self.distance_km
 
 
-M_OUT = C.CURB_MASS_KG + C.PAYLOAD_KG + C.N_WHEELS * C.J_WHEEL / C.WHEEL_RADIUS_M ** 2 \
+M_OUT = (
+    C.CURB_MASS_KG
+    + C.PAYLOAD_KG
+    + C.N_WHEELS * C.J_WHEEL / C.WHEEL_RADIUS_M**2
     + C.J_CVT_OUT * (C.FINAL_DRIVE / C.WHEEL_RADIUS_M) ** 2
+)
 RPM = C.RPM_TO_RADS
 
 
-def simulate(car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str, oil_start_c: float,
-             const: bool) -> Run:
+def simulate(
+    car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str, oil_start_c: float, const: bool
+) -> Run:
     """Drive the trace (time [s], speed [km/h], linear between samples); see the module docstring."""
     eng, tc = car.engine, TorqueConverter(C.TORQUE_CONVERTER)
     t_max, t_mot, fuel_map = eng.full_load, eng.motoring, eng.fuel
@@ -281,8 +298,20 @@ def simulate(car: CarTruth, time_s: np.ndarray, speed_kmh: np.ndarray, mode: str
                 fuel_at0, x_at0 = fuel_g, x
             assert x_at0 is not None  # set with fuel_at0 at the first step at t >= 0
             if int(round(t / DT_S)) % LOG_EVERY == 0:
-                rows.append((round(t, 6), v_kmh, n_e, te, alpha, ratio, theta, fuel_rate * 3.6 / C.FUEL_DENSITY_KG_PER_L,
-                             float(locked), (x - x_at0) / 1000.0))
+                rows.append(
+                    (
+                        round(t, 6),
+                        v_kmh,
+                        n_e,
+                        te,
+                        alpha,
+                        ratio,
+                        theta,
+                        fuel_rate * 3.6 / C.FUEL_DENSITY_KG_PER_L,
+                        float(locked),
+                        (x - x_at0) / 1000.0,
+                    )
+                )
         if k == n_steps - 1:
             break
         y = (x, v, w_e, ratio, theta, fuel_g)

@@ -64,5 +64,6 @@ class Table:
 
     def mapped(self, fn) -> Table:
         """The table with fn(x, y, z) in place of every z."""
-        return Table(self.x, self.y, tuple(tuple(fn(xa, yb, z) for yb, z in zip(self.y, row))
-                                           for xa, row in zip(self.x, self.z)))
+        return Table(
+            self.x, self.y, tuple(tuple(fn(xa, yb, z) for yb, z in zip(self.y, row)) for xa, row in zip(self.x, self.z))
+        )

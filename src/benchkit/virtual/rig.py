@@ -90,16 +90,26 @@ class RigConfig:
         elif truth == "subaru":
             # The measured map covers ratios 0.5..2.5, 1500..5000 r/min, 13.6..94.9 N·m: the
             # matrix stays inside it so the truth is the measurement, not an extrapolation.
-            cfg = cls(campaign="subaru-sample", truth="subaru", transmission="SUBARU-JUSTY-ECVT",
-                      final_drive_ratio=5.83, ratios=(2.5, 2.0, 1.5, 1.0, 0.5),
-                      input_torques_nm=(20.0, 40.0, 60.0, 80.0),
-                      input_speeds_rpm=(1500.0, 2000.0, 2500.0, 3000.0),
-                      input_equipment_speeds_rpm=(1500.0, 2000.0, 2500.0, 3000.0))
+            cfg = cls(
+                campaign="subaru-sample",
+                truth="subaru",
+                transmission="SUBARU-JUSTY-ECVT",
+                final_drive_ratio=5.83,
+                ratios=(2.5, 2.0, 1.5, 1.0, 0.5),
+                input_torques_nm=(20.0, 40.0, 60.0, 80.0),
+                input_speeds_rpm=(1500.0, 2000.0, 2500.0, 3000.0),
+                input_equipment_speeds_rpm=(1500.0, 2000.0, 2500.0, 3000.0),
+            )
         else:
             get_truth(truth)  # raises the clear "unknown truth" error
             cfg = cls(campaign=f"{truth}-sample", truth=truth)
-        return replace(cfg, seed=seed, repeats=cfg.repeats * scale, file_format=file_format,
-                       campaign=cfg.campaign if scale == 1 else f"{cfg.campaign}-x{scale}")
+        return replace(
+            cfg,
+            seed=seed,
+            repeats=cfg.repeats * scale,
+            file_format=file_format,
+            campaign=cfg.campaign if scale == 1 else f"{cfg.campaign}-x{scale}",
+        )
 
 
 def _campaign_json(cfg: RigConfig) -> dict:
@@ -114,10 +124,16 @@ def _campaign_json(cfg: RigConfig) -> dict:
         # benchkit extension (extra keys are allowed): torque-sensor accuracy classes
         "sensors": {
             # the rig's sensors err by a gain (module docstring), and their campaign says so
-            "input_torque_nm": {"full_scale": cfg.input_torque_full_scale_nm,
-                                "accuracy_class_pct": cfg.torque_accuracy_class_pct, "accuracy_of": "reading"},
-            "output_torque_nm": {"full_scale": cfg.output_torque_full_scale_nm,
-                                 "accuracy_class_pct": cfg.torque_accuracy_class_pct, "accuracy_of": "reading"},
+            "input_torque_nm": {
+                "full_scale": cfg.input_torque_full_scale_nm,
+                "accuracy_class_pct": cfg.torque_accuracy_class_pct,
+                "accuracy_of": "reading",
+            },
+            "output_torque_nm": {
+                "full_scale": cfg.output_torque_full_scale_nm,
+                "accuracy_class_pct": cfg.torque_accuracy_class_pct,
+                "accuracy_of": "reading",
+            },
         },
         "generator": {"benchkit_version": __version__, "virtual_rig_truth": cfg.truth, "seed": cfg.seed},
     }
@@ -159,8 +175,14 @@ class _Writer:
         rel = f"runs/{name}.{self.format.extension}"
         self.format.write(self.folder / rel, columns)
         self.index.append({"file": rel, **index_row})
-        self.truth_rows.append({"file": rel, **truth_row, "input_torque_gain_error": self.gain_in,
-                                "output_torque_gain_error": self.gain_out})
+        self.truth_rows.append(
+            {
+                "file": rel,
+                **truth_row,
+                "input_torque_gain_error": self.gain_in,
+                "output_torque_gain_error": self.gain_out,
+            }
+        )
 
     def input_equipment(self, speed: float, rep: int) -> None:
         cfg, rng, t = self.cfg, self.rng, self.t
@@ -172,9 +194,12 @@ class _Writer:
             "input_speed_rpm": np.round(noisy(rng, n_true * approach(t, 0.5, 0.97), cfg.noise.speed_rpm), 2),
             "input_torque_nm": np.round((1.0 + self.gain_in) * noisy(rng, loss * ramp, cfg.noise.input_torque_nm), 4),
         }
-        self._emit(f"ineq_n{speed:04.0f}_rep{rep}", cols,
-                   {"kind": "input_equipment", "input_speed_rpm": speed, "repeat": rep},
-                   {"kind": "input_equipment", "input_equipment_loss_true_nm": loss, "input_speed_true_rpm": n_true})
+        self._emit(
+            f"ineq_n{speed:04.0f}_rep{rep}",
+            cols,
+            {"kind": "input_equipment", "input_speed_rpm": speed, "repeat": rep},
+            {"kind": "input_equipment", "input_equipment_loss_true_nm": loss, "input_speed_true_rpm": n_true},
+        )
 
     def output_equipment(self, speed: float, group: int) -> None:
         cfg, rng, t = self.cfg, self.rng, self.t
@@ -183,21 +208,28 @@ class _Writer:
         cols = {
             "time_s": t,
             "output_speed_rpm": np.round(noisy(rng, speed * approach(t, 0.5, 0.97), cfg.noise.speed_rpm), 2),
-            "output_torque_nm": np.round((1.0 + self.gain_out) * noisy(rng, loss * approach(t, self._settle(), 0.6),
-                                                                       cfg.noise.output_torque_nm), 4),
+            "output_torque_nm": np.round(
+                (1.0 + self.gain_out) * noisy(rng, loss * approach(t, self._settle(), 0.6), cfg.noise.output_torque_nm),
+                4,
+            ),
         }
-        self._emit(f"outeq_n{speed:04.0f}_g{group}", cols,
-                   {"kind": "output_equipment", "output_speed_rpm": speed, "repeat": group},
-                   {"kind": "output_equipment", "output_equipment_loss_true_nm": loss})
+        self._emit(
+            f"outeq_n{speed:04.0f}_g{group}",
+            cols,
+            {"kind": "output_equipment", "output_speed_rpm": speed, "repeat": group},
+            {"kind": "output_equipment", "output_equipment_loss_true_nm": loss},
+        )
 
     def cvt(self, ratio: float, speed: float, torque: float, rep: int) -> None:
         cfg, rng, t, eq = self.cfg, self.rng, self.t, self.cfg.equipment
         n_in = speed + rng.normal(0, 0.5)
         t_inc = torque + rng.normal(0, 0.05)
         ratio_act = ratio * (1.0 + rng.normal(0, cfg.ratio_sd))
-        oil_mean = cfg.oil_temp_setpoint_c + float(np.clip(rng.normal(0, cfg.oil_temp_run_sd_c),
-                                                           -0.75 * cfg.oil_temp_tolerance_c,
-                                                           0.75 * cfg.oil_temp_tolerance_c))
+        oil_mean = cfg.oil_temp_setpoint_c + float(
+            np.clip(
+                rng.normal(0, cfg.oil_temp_run_sd_c), -0.75 * cfg.oil_temp_tolerance_c, 0.75 * cfg.oil_temp_tolerance_c
+            )
+        )
         oil_drift = rng.uniform(-0.3, 0.3)
         t_in_loss = float(eq.input_loss_nm(n_in))
         t_cvt_in = t_inc - t_in_loss  # what the CVT input shaft receives
@@ -214,19 +246,37 @@ class _Writer:
         cols = {
             "time_s": t,
             "input_speed_rpm": np.round(noisy(rng, n_in * speed_ramp, cfg.noise.speed_rpm), 2),
-            "input_torque_nm": np.round((1.0 + self.gain_in) * noisy(rng, t_inc * torque_ramp, cfg.noise.input_torque_nm,
-                                                                     cfg.noise.input_torque_rel), 4),
+            "input_torque_nm": np.round(
+                (1.0 + self.gain_in)
+                * noisy(rng, t_inc * torque_ramp, cfg.noise.input_torque_nm, cfg.noise.input_torque_rel),
+                4,
+            ),
             "output_speed_rpm": np.round(noisy(rng, n_out * speed_ramp, cfg.noise.speed_rpm / 4), 3),
-            "output_torque_nm": np.round((1.0 + self.gain_out) * noisy(rng, t_dc * torque_ramp, cfg.noise.output_torque_nm,
-                                                                       cfg.noise.output_torque_rel), 4),
+            "output_torque_nm": np.round(
+                (1.0 + self.gain_out)
+                * noisy(rng, t_dc * torque_ramp, cfg.noise.output_torque_nm, cfg.noise.output_torque_rel),
+                4,
+            ),
             "oil_temp_c": np.round(noisy(rng, oil, cfg.noise.oil_temp_c), 3),
         }
-        self._emit(f"cvt_r{ratio:.3f}_n{speed:04.0f}_t{torque:03.0f}_rep{rep}", cols,
-                   {"kind": "cvt", "ratio": ratio, "input_speed_rpm": speed, "input_torque_nm": torque, "repeat": rep},
-                   {"kind": "cvt", "ratio_true": ratio_act, "input_speed_true_rpm": n_in, "input_torque_true_nm": t_inc,
-                    "cvt_input_torque_true_nm": t_cvt_in, "oil_temp_true_c": oil_mean, "efficiency_true": eta,
-                    "torque_loss_true_nm": t_cvt_in * (1.0 - eta), "input_equipment_loss_true_nm": t_in_loss,
-                    "output_equipment_loss_true_nm": t_out_loss, "output_speed_true_rpm": n_out})
+        self._emit(
+            f"cvt_r{ratio:.3f}_n{speed:04.0f}_t{torque:03.0f}_rep{rep}",
+            cols,
+            {"kind": "cvt", "ratio": ratio, "input_speed_rpm": speed, "input_torque_nm": torque, "repeat": rep},
+            {
+                "kind": "cvt",
+                "ratio_true": ratio_act,
+                "input_speed_true_rpm": n_in,
+                "input_torque_true_nm": t_inc,
+                "cvt_input_torque_true_nm": t_cvt_in,
+                "oil_temp_true_c": oil_mean,
+                "efficiency_true": eta,
+                "torque_loss_true_nm": t_cvt_in * (1.0 - eta),
+                "input_equipment_loss_true_nm": t_in_loss,
+                "output_equipment_loss_true_nm": t_out_loss,
+                "output_speed_true_rpm": n_out,
+            },
+        )
 
 
 def write_campaign(cfg: RigConfig, folder: str | Path, *, overwrite: bool = False) -> dict:

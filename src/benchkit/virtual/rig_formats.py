@@ -31,8 +31,11 @@ TDMS_GROUP = "Rig"
 
 
 def _rig_values(columns: dict[str, np.ndarray]) -> list[tuple[str, str, np.ndarray]]:
-    return [(RIG_CHANNELS[c][0], RIG_CHANNELS[c][1], v * RIG_CHANNELS[c][2] if RIG_CHANNELS[c][2] != 1.0 else v)
-            for c, v in columns.items() if c != "time_s"]
+    return [
+        (RIG_CHANNELS[c][0], RIG_CHANNELS[c][1], v * RIG_CHANNELS[c][2] if RIG_CHANNELS[c][2] != 1.0 else v)
+        for c, v in columns.items()
+        if c != "time_s"
+    ]
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
@@ -48,8 +51,9 @@ def write_mf4(path: Path, columns: dict[str, np.ndarray]) -> None:
 
     t = columns["time_s"]
     mdf = MDF(version="4.10")
-    mdf.append([Signal(v, t, name=n, unit=u) for n, u, v in _rig_values(columns)], comment="virtual rig",
-               common_timebase=True)
+    mdf.append(
+        [Signal(v, t, name=n, unit=u) for n, u, v in _rig_values(columns)], comment="virtual rig", common_timebase=True
+    )
     mdf.save(path, overwrite=True)
     mdf.close()
 
@@ -60,8 +64,13 @@ def write_tdms(path: Path, columns: dict[str, np.ndarray]) -> None:
     t = columns["time_s"]
     props = {"wf_start_offset": float(t[0]), "wf_increment": float(t[1] - t[0])}
     with TdmsWriter(path) as w:
-        w.write_segment([GroupObject(TDMS_GROUP)] + [
-            ChannelObject(TDMS_GROUP, n, v, properties={**props, "unit_string": u}) for n, u, v in _rig_values(columns)])
+        w.write_segment(
+            [GroupObject(TDMS_GROUP)]
+            + [
+                ChannelObject(TDMS_GROUP, n, v, properties={**props, "unit_string": u})
+                for n, u, v in _rig_values(columns)
+            ]
+        )
 
 
 def write_csv_eu(path: Path, columns: dict[str, np.ndarray]) -> None:
@@ -99,7 +108,10 @@ RIG_FORMATS: dict[str, RigFormat] = {
     "parquet": RigFormat("parquet", write_parquet),
     "mf4": RigFormat("mf4", write_mf4, channel_map=_map(False)),
     "tdms": RigFormat("tdms", write_tdms, channel_map=_map(False, TDMS_GROUP)),
-    "csv-eu": RigFormat("csv", write_csv_eu,
-                        channel_map={"time_s": {"channel": RIG_TIME[0], "unit": RIG_TIME[1]}, **_map(True)},
-                        csv={"delimiter": ";", "decimal_mark": ","}),
+    "csv-eu": RigFormat(
+        "csv",
+        write_csv_eu,
+        channel_map={"time_s": {"channel": RIG_TIME[0], "unit": RIG_TIME[1]}, **_map(True)},
+        csv={"delimiter": ";", "decimal_mark": ","},
+    ),
 }

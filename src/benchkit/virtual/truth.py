@@ -114,17 +114,24 @@ class SubaruTruth:
         self.ratios = np.sort(df["cvt_pulley_ratio"].unique())
         self.speeds = np.sort(df["input_speed_rpm"].unique()).astype(float)
         self.torques = np.sort(df["input_torque_nm"].unique())
-        grid = df.pivot_table(index=["cvt_pulley_ratio", "input_speed_rpm"], columns="input_torque_nm",
-                              values="efficiency").to_numpy()
+        grid = df.pivot_table(
+            index=["cvt_pulley_ratio", "input_speed_rpm"], columns="input_torque_nm", values="efficiency"
+        ).to_numpy()
         eff = grid.reshape(len(self.ratios), len(self.speeds), len(self.torques))
         loss = self.torques[None, None, :] * (1.0 - eff)
         self._interp = RegularGridInterpolator((self.ratios, self.speeds, self.torques), loss)
 
     def efficiency(self, ratio, input_speed_rpm, input_torque_nm, oil_temp_c):
-        i, n, t = np.broadcast_arrays(np.asarray(ratio, float), np.asarray(input_speed_rpm, float),
-                                      np.asarray(input_torque_nm, float))
-        pts = np.stack([np.clip(i, self.ratios[0], self.ratios[-1]),
-                        np.clip(n, self.speeds[0], self.speeds[-1]),
-                        np.clip(t, self.torques[0], self.torques[-1])], axis=-1)
+        i, n, t = np.broadcast_arrays(
+            np.asarray(ratio, float), np.asarray(input_speed_rpm, float), np.asarray(input_torque_nm, float)
+        )
+        pts = np.stack(
+            [
+                np.clip(i, self.ratios[0], self.ratios[-1]),
+                np.clip(n, self.speeds[0], self.speeds[-1]),
+                np.clip(t, self.torques[0], self.torques[-1]),
+            ],
+            axis=-1,
+        )
         loss = self._interp(pts.reshape(-1, 3)).reshape(i.shape)
         return 1.0 - loss / t

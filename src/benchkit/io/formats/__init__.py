@@ -26,8 +26,11 @@ def choose_format(path: Path, data: bytes) -> LogFormat:
     for fmt in FORMATS:
         if suffix in fmt.extensions:
             if fmt.signature is not None:
-                raise InputError(path, f"unreadable {fmt.name} file (truncated or corrupt?): it does not start "
-                                       f"with the {fmt.name} signature")
+                raise InputError(
+                    path,
+                    f"unreadable {fmt.name} file (truncated or corrupt?): it does not start "
+                    f"with the {fmt.name} signature",
+                )
             return fmt
     known = ", ".join(e for f in FORMATS for e in f.extensions)
     raise InputError(path, f"unsupported file type '{suffix}': expected one of {known}")

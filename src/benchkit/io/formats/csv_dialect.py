@@ -69,14 +69,21 @@ def dialect_of(path: Path, data: bytes, csv) -> tuple[str, str]:
     detected = detect_delimiter(header)
     delimiter = detected if csv.delimiter == "auto" else csv.delimiter
     if delimiter not in header and detected != delimiter:
-        raise InputError(path, f"delimiter: campaign.json's csv.delimiter is '{_WORDS[delimiter]}' but the header "
-                               f"line has none; it looks {_WORDS[detected]}-separated")
+        raise InputError(
+            path,
+            f"delimiter: campaign.json's csv.delimiter is '{_WORDS[delimiter]}' but the header "
+            f"line has none; it looks {_WORDS[detected]}-separated",
+        )
     mark, row, example = decimal_evidence(lines[1:], delimiter)
     if csv.decimal_mark == "auto":
         return delimiter, mark or "."
     if mark is not None and mark != csv.decimal_mark:
-        raise InputError(path, f"decimal mark: campaign.json's csv.decimal_mark is '{csv.decimal_mark}' but the "
-                               f"numbers are written with '{mark}' (e.g. '{example}')", row=row)
+        raise InputError(
+            path,
+            f"decimal mark: campaign.json's csv.decimal_mark is '{csv.decimal_mark}' but the "
+            f"numbers are written with '{mark}' (e.g. '{example}')",
+            row=row,
+        )
     return delimiter, csv.decimal_mark
 
 
@@ -89,12 +96,18 @@ def read_csv(path: Path, data: bytes, source) -> pa.Table:
     try:
         if delimiter == "," and mark == ".":
             return pacsv.read_csv(buf, read_options=_READ, parse_options=pacsv.ParseOptions(newlines_in_values=False))
-        return pacsv.read_csv(buf, read_options=_READ,
-                              parse_options=pacsv.ParseOptions(delimiter=delimiter, newlines_in_values=False),
-                              convert_options=pacsv.ConvertOptions(decimal_point=mark))
+        return pacsv.read_csv(
+            buf,
+            read_options=_READ,
+            parse_options=pacsv.ParseOptions(delimiter=delimiter, newlines_in_values=False),
+            convert_options=pacsv.ConvertOptions(decimal_point=mark),
+        )
     except (pa.ArrowException, OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"unreadable CSV file ({_WORDS[delimiter]}-separated, decimal mark '{mark}'; "
-                               f"truncated or corrupt?): {first_line(exc)}") from None
+        raise InputError(
+            path,
+            f"unreadable CSV file ({_WORDS[delimiter]}-separated, decimal mark '{mark}'; "
+            f"truncated or corrupt?): {first_line(exc)}",
+        ) from None
 
 
 FORMAT = LogFormat("CSV", (".csv", ".txt"), None, read_csv)

@@ -43,14 +43,22 @@ class MdfLog:
             groups = [g for g in range(len(self.mdf.groups)) if group in self._group_name(g)]
             if not groups:
                 found = sorted({n for g in range(len(self.mdf.groups)) for n in self._group_name(g)})
-                raise InputError(self.path, f"channel group '{group}' (channel_map in campaign.json) is not in "
-                                            f"the file; channel groups: {found or 'none named'}", channel=name)
+                raise InputError(
+                    self.path,
+                    f"channel group '{group}' (channel_map in campaign.json) is not in "
+                    f"the file; channel groups: {found or 'none named'}",
+                    channel=name,
+                )
             occ = [(g, c) for g, c in occ if g in groups]
         if not occ:
             return None
         if len(occ) > 1:
-            raise InputError(self.path, f"channel '{name}' is in {len(occ)} channel groups; name the group with "
-                                        "\"group\" in campaign.json's channel_map", channel=name)
+            raise InputError(
+                self.path,
+                f"channel '{name}' is in {len(occ)} channel groups; name the group with "
+                '"group" in campaign.json\'s channel_map',
+                channel=name,
+            )
         return occ[0]
 
     def get(self, name: str, group: str | None) -> Series | None:
@@ -64,8 +72,11 @@ class MdfLog:
             with quiet_library("asammdf", "asammdf"):
                 signals = iter(self.mdf.select(wanted, validate=False)) if wanted else iter(())
         except Exception as exc:  # asammdf raises many types for damaged data blocks
-            raise InputError(self.path, f"unreadable MDF channel data (truncated or corrupt?): {first_line(exc)}",
-                             channel=wanted[0][0]) from None
+            raise InputError(
+                self.path,
+                f"unreadable MDF channel data (truncated or corrupt?): {first_line(exc)}",
+                channel=wanted[0][0],
+            ) from None
         out: list[Series | None] = []
         for (name, _), w in zip(requests, where):
             if w is None:
@@ -75,8 +86,13 @@ class MdfLog:
             values = np.asarray(sig.samples)
             if values.dtype.kind not in "fiub":
                 raise InputError(self.path, f"channel holds {values.dtype} values, expected numbers", channel=name)
-            out.append(Series(np.asarray(sig.timestamps, dtype=np.float64), values.astype(np.float64, copy=False),
-                              (sig.unit or "").strip() or None))
+            out.append(
+                Series(
+                    np.asarray(sig.timestamps, dtype=np.float64),
+                    values.astype(np.float64, copy=False),
+                    (sig.unit or "").strip() or None,
+                )
+            )
         return out
 
 

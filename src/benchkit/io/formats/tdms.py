@@ -34,20 +34,30 @@ class TdmsLog:
         groups = {g.name: g for g in self.tdms.groups()}
         if group is not None:
             if group not in groups:
-                raise InputError(self.path, f"group '{group}' (channel_map in campaign.json) is not in the file; "
-                                            f"groups: {sorted(groups)}", channel=name)
+                raise InputError(
+                    self.path,
+                    f"group '{group}' (channel_map in campaign.json) is not in the file; groups: {sorted(groups)}",
+                    channel=name,
+                )
             having = [groups[group]] if name in [c.name for c in groups[group].channels()] else []
         else:
             having = [g for g in groups.values() if name in [c.name for c in g.channels()]]
         if not having:
             return None
         if len(having) > 1:
-            raise InputError(self.path, f"channel '{name}' is in groups {[g.name for g in having]}; name the group "
-                                        "with \"group\" in campaign.json's channel_map", channel=name)
+            raise InputError(
+                self.path,
+                f"channel '{name}' is in groups {[g.name for g in having]}; name the group "
+                'with "group" in campaign.json\'s channel_map',
+                channel=name,
+            )
         ch = having[0][name]
         values = self._numbers(ch, name)
-        return Series(self._time(having[0], ch, name, len(values)), values,
-                      str(ch.properties.get("unit_string", "")).strip() or None)
+        return Series(
+            self._time(having[0], ch, name, len(values)),
+            values,
+            str(ch.properties.get("unit_string", "")).strip() or None,
+        )
 
     def get_many(self, requests: list[tuple[str, str | None]]) -> list[Series | None]:
         return [self.get(n, g) for n, g in requests]
@@ -57,8 +67,9 @@ class TdmsLog:
             with quiet_library("nptdms", "nptdms"):
                 values = np.asarray(ch[:])
         except Exception as exc:  # npTDMS raises several types for damaged segments
-            raise InputError(self.path, f"unreadable TDMS channel (truncated or corrupt?): {first_line(exc)}",
-                             channel=name) from None
+            raise InputError(
+                self.path, f"unreadable TDMS channel (truncated or corrupt?): {first_line(exc)}", channel=name
+            ) from None
         if values.dtype.kind not in "fiub":
             raise InputError(self.path, f"channel holds {values.dtype} values, expected numbers", channel=name)
         return values.astype(np.float64)
@@ -69,8 +80,12 @@ class TdmsLog:
             from benchkit.io.units import UnitProblem, conversion
 
             if spec.channel not in [c.name for c in group.channels()]:
-                raise InputError(self.path, f"time channel '{spec.channel}' (channel_map.time_s in campaign.json) "
-                                            f"is not in group '{group.name}'", channel=spec.channel)
+                raise InputError(
+                    self.path,
+                    f"time channel '{spec.channel}' (channel_map.time_s in campaign.json) "
+                    f"is not in group '{group.name}'",
+                    channel=spec.channel,
+                )
             tch = group[spec.channel]
             unit = spec.unit or str(tch.properties.get("unit_string", "")).strip() or "s"
             try:
@@ -82,9 +97,13 @@ class TdmsLog:
             try:
                 t = np.asarray(ch.time_track(), dtype=np.float64)
             except (KeyError, ValueError) as exc:
-                raise InputError(self.path, f"no time stamps: the channel has no waveform properties "
-                                            f"(wf_increment) and campaign.json maps no time_s channel "
-                                            f"({first_line(exc)})", channel=name) from None
+                raise InputError(
+                    self.path,
+                    f"no time stamps: the channel has no waveform properties "
+                    f"(wf_increment) and campaign.json maps no time_s channel "
+                    f"({first_line(exc)})",
+                    channel=name,
+                ) from None
         if len(t) != n:
             raise InputError(self.path, f"{n} samples but {len(t)} time stamps", channel=name)
         return t

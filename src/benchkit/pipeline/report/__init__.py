@@ -29,13 +29,23 @@ SECTIONS = ("last-run", "campaigns", "maps", "bound-width", "forecasts", "timese
 def _last_run(processed: Path, rep: Path, run: dict) -> str:
     if not run:
         return section("last-run", "Last run", ["<p class='muted'>No pipeline run recorded.</p>"])
-    body = [table(["what", "value"], [
-        ["started (UTC)", run["started_utc"]], ["reduced", ", ".join(run["reduced"]) or "none"],
-        ["up to date", ", ".join(run["skipped"]) or "none"],
-        ["maps written", ", ".join(f"{m['campaign']} {m['version']}" for m in run["maps_written"]) or "none"],
-        ["forecasts run", len(run["forecasts_run"])], ["drum folders diagnosed", len(run.get("diagnosed", []))],
-        ["sweeps run", len(run.get("sweeps_run", []))], ["errors", len(run["errors"])],
-        ["seconds", f"{run['seconds']:.1f}"]], 2)]
+    body = [
+        table(
+            ["what", "value"],
+            [
+                ["started (UTC)", run["started_utc"]],
+                ["reduced", ", ".join(run["reduced"]) or "none"],
+                ["up to date", ", ".join(run["skipped"]) or "none"],
+                ["maps written", ", ".join(f"{m['campaign']} {m['version']}" for m in run["maps_written"]) or "none"],
+                ["forecasts run", len(run["forecasts_run"])],
+                ["drum folders diagnosed", len(run.get("diagnosed", []))],
+                ["sweeps run", len(run.get("sweeps_run", []))],
+                ["errors", len(run["errors"])],
+                ["seconds", f"{run['seconds']:.1f}"],
+            ],
+            2,
+        )
+    ]
     if run["errors"]:
         body.append("<ul>" + "".join(f"<li class='bad'>{esc(e)}</li>" for e in run["errors"]) + "</ul>")
     body.append(files(rep, [processed / "pipeline" / "last.json"]))
@@ -49,14 +59,21 @@ def build_report(processed: str | Path) -> Path:
     last = processed / "pipeline" / "last.json"
     run = json.loads(last.read_text()) if last.is_file() else {}
     campaigns = campaign_names(processed)
-    parts = [f"<h1>benchkit report</h1><p class='muted'>benchkit {__version__}; processed root "
-             f"<code>{esc(str(processed))}</code></p>",
-             _last_run(processed, rep, run), campaigns_section(processed, campaigns, rep),
-             maps_sections(processed, campaigns, rep), forecasts_section(processed, campaigns, rep),
-             timeseries_section(processed, campaigns, rep), diagnosis_section(processed, rep, run),
-             sweeps_section(processed, rep, run)]
-    doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>benchkit report</title><style>{CSS}</style>"
-           f"</head><body>{''.join(parts)}</body></html>")
+    parts = [
+        f"<h1>benchkit report</h1><p class='muted'>benchkit {__version__}; processed root "
+        f"<code>{esc(str(processed))}</code></p>",
+        _last_run(processed, rep, run),
+        campaigns_section(processed, campaigns, rep),
+        maps_sections(processed, campaigns, rep),
+        forecasts_section(processed, campaigns, rep),
+        timeseries_section(processed, campaigns, rep),
+        diagnosis_section(processed, rep, run),
+        sweeps_section(processed, rep, run),
+    ]
+    doc = (
+        f"<!doctype html><html><head><meta charset='utf-8'><title>benchkit report</title><style>{CSS}</style>"
+        f"</head><body>{''.join(parts)}</body></html>"
+    )
     return atomic_write_text(rep / "index.html", doc)
 
 

@@ -23,15 +23,25 @@ def campaigns_section(processed: Path, campaigns: list[str], rep: Path) -> str:
         red = json.loads((processed / c / "reduction.json").read_text())
         s = red.get("summary", {})
         body.append(f"<h3>Campaign {esc(c)}</h3>")
-        body.append(table(["what", "value"], [
-            ["points", s.get("n_points")], ["runs used / excluded", f"{s.get('n_used')} / {s.get('n_excluded')}"],
-            ["output-equipment loss from", s.get("output_equipment_source")],
-            ["point flags", ", ".join(f"{k} {v}" for k, v in (s.get("flag_counts") or {}).items()) or "none"],
-            ["raw inputs sha256", red.get("raw_sha256", "")[:16]],
-            ["settings sha256", red.get("settings_sha256", "")[:16]]], 2))
+        body.append(
+            table(
+                ["what", "value"],
+                [
+                    ["points", s.get("n_points")],
+                    ["runs used / excluded", f"{s.get('n_used')} / {s.get('n_excluded')}"],
+                    ["output-equipment loss from", s.get("output_equipment_source")],
+                    ["point flags", ", ".join(f"{k} {v}" for k, v in (s.get("flag_counts") or {}).items()) or "none"],
+                    ["raw inputs sha256", red.get("raw_sha256", "")[:16]],
+                    ["settings sha256", red.get("settings_sha256", "")[:16]],
+                ],
+                2,
+            )
+        )
         if red.get("excluded"):
-            body.append("<p>Excluded runs:</p>" + table(["file", "reason"],
-                                                        [[e["file"], e["reason"]] for e in red["excluded"][:50]], 2))
+            body.append(
+                "<p>Excluded runs:</p>"
+                + table(["file", "reason"], [[e["file"], e["reason"]] for e in red["excluded"][:50]], 2)
+            )
         body.append(files(rep, [processed / c / n for n in ("reduction.json", "points.parquet", "runs.parquet")]))
     if not campaigns:
         body.append("<p class='muted'>No campaign reduced yet.</p>")
@@ -52,17 +62,27 @@ def maps_sections(processed: Path, campaigns: list[str], rep: Path) -> str:
         art = read_artefact(maps_dir(processed, c))
         m = art.maps
         head = f"<h3>Campaign {esc(c)}, map {esc(art.version)}</h3>"
-        figs.append(head + f"<p>Map content {art.manifest['content_sha256'][:16]}; versions: {esc(', '.join(versions))}. "
-                    "Dots: measured cells; crosses: cells filled from neighbours.</p>")
+        figs.append(
+            head + f"<p>Map content {art.manifest['content_sha256'][:16]}; versions: {esc(', '.join(versions))}. "
+            "Dots: measured cells; crosses: cells filled from neighbours.</p>"
+        )
         with tempfile.TemporaryDirectory() as tmp:
-            f4, width, f5, f6 = write_figures(m, tmp, band_index=int(abs(m.speeds_rpm - 2000).argmin()),
-                                              loss_ratio_index=0, eta_ratio_index=int(abs(m.ratios - 0.7).argmin()))
+            f4, width, f5, f6 = write_figures(
+                m,
+                tmp,
+                band_index=int(abs(m.speeds_rpm - 2000).argmin()),
+                loss_ratio_index=0,
+                eta_ratio_index=int(abs(m.ratios - 0.7).argmin()),
+            )
             figs += [img(f4), img(f5), img(f6)]
-            widths.append(head + "<p>Upper minus lower bound of the torque loss at Fig. 4's ratio, per cell, on "
-                          "its own colour scale: on Fig. 4's scale the three panels look alike.</p>" + img(width))
+            widths.append(
+                head + "<p>Upper minus lower bound of the torque loss at Fig. 4's ratio, per cell, on "
+                "its own colour scale: on Fig. 4's scale the three panels look alike.</p>" + img(width)
+            )
         files_line = files(rep, [art.path])
         figs.append(files_line)
         widths.append(files_line)
     empty = ["<p class='muted'>No map built yet.</p>"]
-    return (section("maps", "Maps (the paper's Figures 4-6)", figs or empty)
-            + section("bound-width", "Map bound width (upper - lower)", widths or empty))
+    return section("maps", "Maps (the paper's Figures 4-6)", figs or empty) + section(
+        "bound-width", "Map bound width (upper - lower)", widths or empty
+    )

@@ -15,9 +15,11 @@ from benchkit.pipeline.report.html import esc, fig_img, files, section, table
 from benchkit.sim.forecast import CALIBRATE_ON, paper_drum_l_per_100km
 
 #: the paper-car preset's engines (``benchkit.sim.presets``), for the table's caption
-ENGINE_TEXT = {"scaled-advisor": "the Saturn 1.9 L map scaled to 249 kW",
-               "willans": "benchkit's engine model of a 3.5 L V6",
-               "willans-epa": "benchkit's engine model of a 3.5 L V6, indicated efficiency fitted on the EPA fleet"}
+ENGINE_TEXT = {
+    "scaled-advisor": "the Saturn 1.9 L map scaled to 249 kW",
+    "willans": "benchkit's engine model of a 3.5 L V6",
+    "willans-epa": "benchkit's engine model of a 3.5 L V6, indicated efficiency fitted on the EPA fleet",
+}
 #: time-series plots per campaign (the first conditions in name order)
 MAX_SERIES_PLOTS = 3
 
@@ -59,23 +61,56 @@ def forecast_table(rep: Path, campaign: str, preset: str, found: list[tuple[Path
         drum = paper_drum_l_per_100km(d["condition"], d["mode"]) if paper else None
         lo, hi = d["l_per_100km_range"]
         here = (d["condition"], d["mode"]) == CALIBRATE_ON
-        rows.append([d["condition"], d["mode"], f"{u:.3f}", f"{lo:.3f} .. {hi:.3f}", f"{drum:.2f}" if drum else "",
-                     _pct(u, drum), f"{k * u:.3f}" if k else "", (_pct(k * u, drum) + (" (fitted here)" if here else ""))
-                     if k else "", d["map_version"], "yes" if d["trace"]["within_tolerance"] else "no"])
+        rows.append(
+            [
+                d["condition"],
+                d["mode"],
+                f"{u:.3f}",
+                f"{lo:.3f} .. {hi:.3f}",
+                f"{drum:.2f}" if drum else "",
+                _pct(u, drum),
+                f"{k * u:.3f}" if k else "",
+                (_pct(k * u, drum) + (" (fitted here)" if here else "")) if k else "",
+                d["map_version"],
+                "yes" if d["trace"]["within_tolerance"] else "no",
+            ]
+        )
     engine = docs[0].get("engine_option") or "scaled-advisor"
-    caption = (f"Campaign {esc(campaign)}; preset <code>{esc(preset)}</code>, engine <code>{esc(engine)}</code> "
-               f"({esc(ENGINE_TEXT.get(engine, engine))}). <b>Uncalibrated</b>: benchkit's forecast as run, "
-               "fuel-map factor 1; <i>bound maps</i>: the same with the lower and upper loss maps. ")
+    caption = (
+        f"Campaign {esc(campaign)}; preset <code>{esc(preset)}</code>, engine <code>{esc(engine)}</code> "
+        f"({esc(ENGINE_TEXT.get(engine, engine))}). <b>Uncalibrated</b>: benchkit's forecast as run, "
+        "fuel-map factor 1; <i>bound maps</i>: the same with the lower and upper loss maps. "
+    )
     if paper:
-        caption += ("<b>Paper's drum</b>: the paper's Table 4-5 measurements of the paper's car (mean of two drum "
-                    "tests), not a drum folder of this run. ")
-    caption += (f"<b>Calibrated</b>: the uncalibrated forecast times the one fuel-map factor fitted so that "
-                f"{' '.join(CALIBRATE_ON)} matches the paper's drum (as <code>benchkit forecast --all</code>). "
-                if k else f"<b>Calibrated</b>: none (this run has no {' '.join(CALIBRATE_ON)} forecast to fit the "
-                "fuel-map factor on). ")
+        caption += (
+            "<b>Paper's drum</b>: the paper's Table 4-5 measurements of the paper's car (mean of two drum "
+            "tests), not a drum folder of this run. "
+        )
+    caption += (
+        f"<b>Calibrated</b>: the uncalibrated forecast times the one fuel-map factor fitted so that "
+        f"{' '.join(CALIBRATE_ON)} matches the paper's drum (as <code>benchkit forecast --all</code>). "
+        if k
+        else f"<b>Calibrated</b>: none (this run has no {' '.join(CALIBRATE_ON)} forecast to fit the "
+        "fuel-map factor on). "
+    )
     caption += "Errors: (forecast - drum) / drum."
-    return table(["condition", "mode", "uncalibrated L/100 km", "bound maps", "paper's drum",
-                  "uncalibrated error", f"{cal} L/100 km", "calibrated error", "map", "trace ok"], rows, 2, caption)
+    return table(
+        [
+            "condition",
+            "mode",
+            "uncalibrated L/100 km",
+            "bound maps",
+            "paper's drum",
+            "uncalibrated error",
+            f"{cal} L/100 km",
+            "calibrated error",
+            "map",
+            "trace ok",
+        ],
+        rows,
+        2,
+        caption,
+    )
 
 
 def forecasts_section(processed: Path, campaigns: list[str], rep: Path) -> str:
@@ -102,8 +137,11 @@ def plot_series(series, title: str) -> str:
     ax[0].plot(t, series["vehicle_speed_kmh"], lw=1.0, label="achieved")
     ax[0].set_ylabel("vehicle speed [km/h]")
     ax[0].legend(loc="upper left", fontsize=8)
-    for a, col, label in ((ax[1], "engine_speed_rpm", "engine speed [r/min]"), (ax[2], "ratio", "CVT ratio i [-]"),
-                          (ax[3], "fuel_rate_lph", "fuel rate [L/h]")):
+    for a, col, label in (
+        (ax[1], "engine_speed_rpm", "engine speed [r/min]"),
+        (ax[2], "ratio", "CVT ratio i [-]"),
+        (ax[3], "fuel_rate_lph", "fuel rate [L/h]"),
+    ):
         a.plot(t, series[col], lw=0.8)
         a.set_ylabel(label)
     for a in ax:  # from 0 to 8 % above the largest value, without an offset: a constant-speed
@@ -129,7 +167,11 @@ def timeseries_section(processed: Path, campaigns: list[str], rep: Path) -> str:
             except InputError as e:
                 body.append(f"<p class='bad'>{esc(str(e))}</p>")
                 continue
-            body.append(plot_series(series, f"{c}, {d['preset']}: {d['condition']} ({d['mode']}), "
-                                            f"{uncalibrated(d):.2f} L/100 km uncalibrated"))
+            body.append(
+                plot_series(
+                    series,
+                    f"{c}, {d['preset']}: {d['condition']} ({d['mode']}), {uncalibrated(d):.2f} L/100 km uncalibrated",
+                )
+            )
             body.append(files(rep, [path, folder / "forecast.json"]))
     return section("timeseries", "Forecast time series", body or ["<p class='muted'>No forecast series.</p>"])

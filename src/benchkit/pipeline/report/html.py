@@ -39,8 +39,10 @@ def fig_img(fig, name: str, dpi: int = 100) -> str:
 def table(head: list[str], rows: list[list], left: int = 1, caption: str = "") -> str:
     """A table; the first ``left`` columns left-aligned; ``caption`` as HTML (escape it first)."""
     th = "".join(f'<th class="{"l" if i < left else ""}">{esc(h)}</th>' for i, h in enumerate(head))
-    body = "".join("<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{esc(str(c))}</td>'
-                                    for i, c in enumerate(r)) + "</tr>" for r in rows)
+    body = "".join(
+        "<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{esc(str(c))}</td>' for i, c in enumerate(r)) + "</tr>"
+        for r in rows
+    )
     cap = f"<caption>{caption}</caption>" if caption else ""
     return f"<table>{cap}<tr>{th}</tr>{body}</table>"
 
@@ -55,8 +57,11 @@ def files(report_dir: Path, targets: list[Path]) -> str:
     """The line of links under a section: the files it came from (those that exist), each named by
     its path under the processed root (the report folder's parent)."""
     root = report_dir.parent
-    got = [link(report_dir, t, Path(os.path.relpath(t, root)).as_posix() + ("/" if t.is_dir() else ""))
-           for t in targets if t.exists()]
+    got = [
+        link(report_dir, t, Path(os.path.relpath(t, root)).as_posix() + ("/" if t.is_dir() else ""))
+        for t in targets
+        if t.exists()
+    ]
     return f"<p class='files'>Files: {' '.join(got)}</p>" if got else ""
 
 
