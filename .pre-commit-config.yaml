@@ -10,6 +10,12 @@ repos:
         language: system
         types: [python]
         files: ^src/
+      - id: ruff-format
+        name: ruff format (src/)
+        entry: .venv/bin/ruff format
+        language: system
+        types: [python]
+        files: ^src/
       - id: mypy
         name: mypy (src/)
         entry: .venv/bin/mypy

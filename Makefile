@@ -38,6 +38,7 @@ test: $(STAMP)
 # lint (ruff) and type checks (mypy) on src/, configured in pyproject.toml; .ci/run runs this first
 lint: $(STAMP)
 	$(BIN)/ruff check src
+	$(BIN)/ruff format --check src
 	$(BIN)/mypy
 
 DOCS_STAMP := $(VENV)/.docs-installed
