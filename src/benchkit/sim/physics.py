@@ -162,6 +162,19 @@ def converter_torques(speed_ratio, pump_coeff, torque_ratio, pump_rpm, turbine_r
 # --- CVT loss: the map's rules (benchkit.maps.rules) and the driveline's loss laws -----------------
 
 
+@jit()
+def map_no_load_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm):
+    """The map's loss at zero input torque [N·m] (``rules.no_load_line_nm`` of the losses at its two
+    lowest grid torques). Not inlined: the time loop calls the loss law twice per step, and two
+    more inlined map lookups in each made the loop's first compile 2.4 times as long."""
+    return no_load_line_nm(
+        map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[0]),
+        map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[1]),
+        tq[0],
+        tq[1],
+    )
+
+
 @jit(inline=True)
 def cvt_loss_nm(
     rule,
@@ -197,12 +210,7 @@ def cvt_loss_nm(
         loss = max(loss + interp_weight * (other - loss), 0.0)
     if oil_loss_per_k != 0.0:
         if oil_law == 1.0:
-            drag = no_load_line_nm(
-                map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[0]),
-                map_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm, tq[1]),
-                tq[0],
-                tq[1],
-            )
+            drag = map_no_load_loss_nm(rule, speeds, edges, rl, tq, L, SHI, KLO, blend, ratio, speed_rpm)
             loss = max(loss + oil_loss_per_k * (oil_c - oil_ref_c) * drag, 0.0)
         else:
             loss = loss * max(0.0, 1.0 + oil_loss_per_k * (oil_c - oil_ref_c))
