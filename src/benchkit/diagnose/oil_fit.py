@@ -10,7 +10,7 @@ each training test's cycle, and the candidate whose oil temperature follows the 
 
 Fitted: the heat capacity C [J/K], the cooler's conductance below its thermostat G_a [W/K] and
 the air stream's share per km/h g_u [W/(K km/h)] (on a grid; the model's other parameters keep
-their defaults). The grid spans what a car's transmission fluid and cooler give: 5..20 kJ/K for
+their defaults). The grid spans what a car's transmission fluid and cooler give: 6..18 kJ/K for
 5..10 L of fluid with the wetted steel, 5..40 W/K for the case and a cooler at low air speed.
 """
 
@@ -59,6 +59,8 @@ def fit_thermal_oil(dl: Driveline, train: list[DrumLog]) -> tuple[ThermalOil, fl
         err = oil_trace_error_k2(dl, cand, train)
         if err < best_err:
             best, best_err = cand, err
+    if not np.isfinite(best_err):
+        raise ValueError("no training test has a logged oil temperature to fit the oil model to")
     return best, float(np.sqrt(best_err))
 
 

@@ -46,6 +46,11 @@ DIAGNOSIS_OUTPUT = 2
 DEFAULT_CONDITIONS = (("nedc", "driver"), ("hwfet", "driver"), ("const90", "cruise"))
 
 
+#: the forecast step's output version: a forecast written by another is run again (as is one of
+#: another map or another engine of its preset)
+FORECAST_OUTPUT = 2
+
+
 @dataclass
 class PipelineSummary:
     """What one run did; written as ``processed/pipeline/runs/<time>.json`` and ``last.json``."""
@@ -314,7 +319,7 @@ def _forecasts(
     from benchkit.io.atomic import atomic_write_parquet
     from benchkit.maps.artefact import find_artefact
     from benchkit.maps.lookup import MapLookup
-    from benchkit.sim.presets import paper_car
+    from benchkit.sim.build import PRESETS, build_driveline
 
     pending = []  # (task, campaign, condition, mode, folder, artefact)
     for c in campaigns:
@@ -330,13 +335,18 @@ def _forecasts(
             folder = processed / "forecasts" / c / preset / f"{cond}-{mode}"
             done = folder / "forecast.json"
             if done.is_file():
-                try:
-                    if json.loads(done.read_text()).get("map_content_sha256") == h:
+                try:  # current: the same map, the same preset engine and the same forecast output
+                    old = json.loads(done.read_text())
+                    if (
+                        old.get("map_content_sha256") == h
+                        and old.get("engine_option") == PRESETS.get(preset)
+                        and old.get("forecast_output") == FORECAST_OUTPUT
+                    ):
                         summ.forecasts_skipped.append(f"{c}/{cond}-{mode}")
                         continue
                 except ValueError:
                     pass
-            car = car or paper_car(look["mean"])
+            car = car or build_driveline(preset, None, look["mean"])
             pending.append((ForecastTask(car, look["lower"], look["upper"], cond, mode), c, cond, mode, folder, art))
     if not pending:
         return
@@ -363,6 +373,7 @@ def _forecasts(
                 "engine_option": getattr(task.car, "notes", {}).get("engine_option"),
                 "calibration": {"fuel_scale": 1.0, "calibrated": False},
                 "series": "series.parquet",
+                "forecast_output": FORECAST_OUTPUT,
             },
         )
         summ.forecasts_run.append({"campaign": c, "condition": cond, "mode": mode, "l_per_100km": f.result.l_per_100km})

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from scipy.stats import f as f_dist
 
 from benchkit.io.errors import InputError
 
@@ -51,6 +52,10 @@ class OutputEquipmentLoss:
     #: (speeds [r/min], variances of ln(mean loss) per speed) behind the central curve's fit, or
     #: None where the curve was not fitted to runs (:meth:`central_standard_uncertainty`)
     central_log_variance: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    #: variance of ln(loss) by which the equipment departs from T = a exp(b n) at any speed (the
+    #: curve's lack of fit: the per-speed means' scatter about it beyond what their own scatter
+    #: explains; 0 where it explains all of it)
+    central_model_log_variance: float = 0.0
 
     def evaluate(self, speed_rpm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(low, central, high) loss [N·m] at ``speed_rpm``, ordered by value."""
@@ -65,7 +70,8 @@ class OutputEquipmentLoss:
         The central curve is the least-squares line through ln(mean loss) per set speed; its value
         at speed n is a linear combination sum_k w_k(n) ln(mean_k) with the regression weights
         w_k(n) = 1/K + (n - n_mean)(n_k - n_mean) / S_nn, so Var ln T(n) = sum_k w_k(n)² Var ln(mean_k)
-        (growing away from the measured speeds). NaN where the curve was not fitted to runs.
+        (growing away from the measured speeds), plus the curve's lack of fit (the equipment is not
+        exactly exponential: ``central_model_log_variance``). NaN where the curve was not fitted to runs.
         """
         n = np.asarray(speed_rpm, dtype=float)
         if self.central_log_variance is None or self.central is None:
@@ -73,7 +79,7 @@ class OutputEquipmentLoss:
         x, var = (np.asarray(a, dtype=float) for a in self.central_log_variance)
         dx = x - x.mean()
         w = 1.0 / len(x) + np.multiply.outer(n - x.mean(), dx) / np.sum(dx**2)
-        return self.central(n) * np.sqrt(np.sum(w**2 * var, axis=-1))
+        return self.central(n) * np.sqrt(np.sum(w**2 * var, axis=-1) + self.central_model_log_variance)
 
     def to_dict(self) -> dict:
         return {
@@ -86,6 +92,7 @@ class OutputEquipmentLoss:
             },
             "measured_speed_range_rpm": self.measured_speed_range_rpm,
             "per_speed": self.per_speed,
+            "central_model_log_variance": self.central_model_log_variance,
             "central_log_variance": (
                 None
                 if self.central_log_variance is None
@@ -156,7 +163,31 @@ def fit_output_equipment(runs: pd.DataFrame, campaign_path: str) -> OutputEquipm
         measured_speed_range_rpm=(float(x.min()), float(x.max())),
         per_speed=per_speed,
         central_log_variance=_log_mean_variance(stats, b_c, a_c),
+        central_model_log_variance=_lack_of_fit_log_variance(stats, b_c, a_c),
     )
+
+
+def _lack_of_fit_log_variance(stats: pd.DataFrame, b_c: float, a_c: float) -> float:
+    """Variance of ln(loss) by which the equipment departs from the exponential curve: where the
+    per-speed means scatter about the central curve more than their own scatter explains (a
+    lack-of-fit F test at 5 %: residual variance, K - 2 degrees of freedom, over the means' pooled
+    variance), the difference (method of moments); else 0, the curve fitting as well as the runs
+    allow. With no speed holding two runs, the residual variance is all of it; with fewer than 3
+    speeds nothing can be told (0)."""
+    x = stats["speed_rpm"].to_numpy(float)
+    if len(x) <= 2:
+        return 0.0
+    resid = np.log(stats["mean_nm"].to_numpy(float)) - np.log(a_c) - b_c * x
+    s2 = float(np.sum(resid**2) / (len(x) - 2))
+    own = np.asarray(_log_mean_variance(stats, b_c, a_c)[1], dtype=float)
+    explained = float(np.mean(own)) if np.isfinite(own).all() else 0.0
+    n = stats["n"].to_numpy(float)
+    dof_within = float(np.sum(np.where(np.isfinite(stats["std_nm"].to_numpy(float)), n - 1.0, 0.0)))
+    if dof_within <= 0:
+        return s2  # the residual variance is the means' only scatter estimate: all of it counts
+    if explained <= 0 or s2 / explained <= f_dist.ppf(0.95, len(x) - 2, dof_within):
+        return 0.0 if explained > 0 else s2
+    return s2 - explained
 
 
 def _log_mean_variance(stats: pd.DataFrame, b_c: float, a_c: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
