@@ -84,9 +84,7 @@ def _ratio(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
 
 
 def _oil_text(e: dict) -> str:
-    text = (
-        f"CVT loss {e['no_load_change_per_k']:+.4f} (oil - 80 C) x the map's no-load loss, with benchkit's oil model"
-    )
+    text = f"CVT loss {e['no_load_change_per_k']:+.4f} (oil - 80 C) x the map's no-load loss, with benchkit's oil model"
     if "oil_heat_capacity_j_per_k" in e:
         text += (
             f" fitted to the training tests' oil temperatures (C {e['oil_heat_capacity_j_per_k']:.0f} J/K, "
