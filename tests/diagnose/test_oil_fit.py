@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from benchkit.diagnose.oil_fit import fit_thermal_oil, oil_trace_error_k2
@@ -45,3 +46,26 @@ def test_the_fit_returns_the_model_that_wrote_the_logs(car_and_logs):
     assert rms_k < 0.15  # the sensor noise (0.1 K) and nothing else
     # and the default model is far off these logs: the fit has something to find
     assert np.sqrt(oil_trace_error_k2(car, ThermalOil(), logs)) > 1.0
+
+
+def test_named_torque_causes_get_their_effects_from_one_fit_with_the_no_load_oil_law():
+    """A road-load error (gear x (3 N + 0.002 u²)) and an oil effect on the no-load loss
+    (-0.02 per K x L0), both named: one joint fit returns both, as written here."""
+    from benchkit.diagnose.causes import no_load_torque_effects
+
+    rng = np.random.default_rng(1)
+    n = 3000
+    u = rng.uniform(30, 120, n)
+    gear = rng.uniform(0.1, 0.4, n)
+    oil = rng.uniform(65, 105, n)
+    l0 = rng.uniform(2, 6, n)
+    s = pd.DataFrame({"speed_kmh": u, "gear_m": gear, "oil_temp_c": oil, "map_no_load_loss_nm": l0,
+                      "map_loss_nm": l0 + rng.uniform(1, 5, n), "interp_minus_piecewise_nm": rng.normal(0, 0.3, n),
+                      "torque_residual_nm": gear * (3.0 + 0.002 * u * u) - 0.02 * l0 * (oil - 80.0)
+                      + rng.normal(0, 0.05, n)})
+    e = no_load_torque_effects(s, ["road_load", "oil_temperature"])
+    assert set(e) == {"road_load", "oil_temperature"}  # speed interpolation was not named
+    # rel 1..2 %: 0.05 N·m of noise over 3000 samples moves the estimates by a few tenths of a percent
+    assert e["oil_temperature"]["no_load_change_per_k"] == pytest.approx(-0.02, rel=0.01)
+    assert e["road_load"]["df0_n"] == pytest.approx(3.0, rel=0.02)
+    assert e["road_load"]["df2_n_per_kmh2"] == pytest.approx(0.002, rel=0.01)

@@ -188,18 +188,21 @@ def _torque_design(s: pd.DataFrame, oil_loss: str = "map_loss_nm") -> np.ndarray
     return np.column_stack([g, g * u * u, s[oil_loss] * (s["oil_temp_c"] - 80.0), s["interp_minus_piecewise_nm"]])
 
 
-def no_load_oil_coefficient(s: pd.DataFrame, causes: list[str]) -> float:
-    """k [1/K] of the extension's ``no_load`` oil law, loss + k (oil - 80 °C) L0(i, n), fitted on the
-    samples ``s`` jointly with the other named torque ``causes``: the cause test judges the oil by the
-    map's whole loss (what tells it apart from the others best), while the oil acts on the drag and
-    pump losses, which do not depend on the torque (L0, the map's no-load loss)."""
+def no_load_torque_effects(s: pd.DataFrame, causes: list[str]) -> dict[str, dict]:
+    """The named torque ``causes``' effects with the oil in the extension's ``no_load`` law,
+    loss + k (oil - 80 °C) L0(i, n), fitted jointly on the samples ``s``: the cause test judges
+    the oil by the map's whole loss (what tells it apart from the others best), while the oil acts
+    on the drag and pump losses, which do not depend on the torque (L0, the map's no-load loss).
+    One fit for all of them, so the extensions applied together come from one regression. The
+    oil's k [1/K] is ``no_load_change_per_k``; the others' keys are the cause test's."""
     x = _torque_design(s, "map_no_load_loss_nm")
-    cols = sorted(k for c in causes if c in TORQUE_COLUMNS for k in TORQUE_COLUMNS[c])
-    oil = TORQUE_COLUMNS["oil_temperature"][0]
-    if oil not in cols:
-        cols.append(oil)
-    b, *_ = np.linalg.lstsq(x[:, cols], s["torque_residual_nm"].to_numpy(), rcond=None)
-    return float(b[cols.index(oil)])
+    named = [c for c in TORQUE_COLUMNS if c in causes or c == "oil_temperature"]
+    cols = sorted(k for c in named for k in TORQUE_COLUMNS[c])
+    b = np.zeros(x.shape[1])
+    b[cols], *_ = np.linalg.lstsq(x[:, cols], s["torque_residual_nm"].to_numpy(), rcond=None)
+    out = {c: _torque_effect(c, b) for c in named if c != "oil_temperature"}
+    out["oil_temperature"] = {"no_load_change_per_k": float(b[TORQUE_COLUMNS["oil_temperature"][0]])}
+    return out
 
 
 def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTest]:

@@ -13,7 +13,7 @@ from typing import Any
 
 import pandas as pd
 
-from benchkit.diagnose.causes import CAUSES, CauseTest, name_cause, no_load_oil_coefficient, test_causes
+from benchkit.diagnose.causes import CAUSES, CauseTest, name_cause, no_load_torque_effects, test_causes
 from benchkit.diagnose.consistency import throttle_torque_check
 from benchkit.diagnose.extensions import EXTENSIONS, extend, oil_law
 from benchkit.diagnose.oil_fit import fit_thermal_oil
@@ -111,9 +111,12 @@ def diagnose_drum(d: DrumFolder, lookup_piecewise, lookup_interpolated) -> Diagn
             f"{top.statistic}: Holm-adjusted p = {top.p_holm:.2g}, {top.share_abs_pct:.2f} % of fuel on the "
             f"training tests; effect {', '.join(f'{k} = {v:.4g}' for k, v in top.effect.items())}"
         )
+        if any(c.cause == "oil_temperature" for c in named):  # one joint fit with the oil's no-load law
+            joint = no_load_torque_effects(samples, [n.cause for n in named])
+            for c in named:
+                c.effect.update({k: float(v) for k, v in joint.get(c.cause, {}).items()})
         for c in named:
-            if c.cause == "oil_temperature":  # the no-load law's k; the oil's warming, from the training logs
-                c.effect["no_load_change_per_k"] = no_load_oil_coefficient(samples, [n.cause for n in named])
+            if c.cause == "oil_temperature":  # the oil's warming and cooling, from the training logs
                 oil, rms_k = fit_thermal_oil(oil_law(dl, c.effect), train)
                 c.effect.update(
                     {
