@@ -94,13 +94,15 @@ def _oil_text(e: dict) -> str:
     return text + ", started at each test's measured oil temperature"
 
 
-def oil_law(dl: Driveline, e: dict) -> Driveline:
+def oil_law(dl: Driveline, e: dict, initial_c: float = ThermalOil.initial_c) -> Driveline:
     """``dl`` with the kernel's no-load oil law, loss + k (oil - 80 °C) L0(i, n), k =
-    ``e["no_load_change_per_k"]`` (``causes.no_load_oil_coefficient``), and the oil model of ``e``
-    (fitted on the training tests, ``diagnose.oil_fit``; else benchkit's defaults)."""
-    oil = ThermalOil()
+    ``e["no_load_change_per_k"]`` (``causes.no_load_torque_effects``), and the oil model of ``e``
+    (fitted on the training tests, ``diagnose.oil_fit``; else benchkit's defaults) started at
+    ``initial_c`` [°C]."""
+    oil = ThermalOil(initial_c=initial_c)
     if "oil_heat_capacity_j_per_k" in e:
         oil = ThermalOil(
+            initial_c=initial_c,
             heat_capacity_j_per_k=e["oil_heat_capacity_j_per_k"],
             cooler_w_per_k=e["oil_cooler_w_per_k"],
             cooler_w_per_k_per_kmh=e["oil_cooler_w_per_k_per_kmh"],
@@ -112,9 +114,7 @@ def oil_law(dl: Driveline, e: dict) -> Driveline:
 
 @register("oil_temperature", _oil_text)
 def _oil(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
-    out = oil_law(dl, e)
-    assert out.oil is not None
-    return replace(out, oil=replace(out.oil, initial_c=float(log.channels["oil_temp_c"][0])))
+    return oil_law(dl, e, initial_c=float(log.channels["oil_temp_c"][0]))
 
 
 @register(

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.io.drum import DrumLog
+from benchkit.maps.lookup import lookup_behind
 from benchkit.sim.interp import bilinear_array
 from benchkit.sim.model import Driveline
 from benchkit.sim.physics import RPM_TO_RADS
@@ -45,8 +46,8 @@ def _no_load_loss(dl: Driveline, ratio: np.ndarray, n_e: np.ndarray) -> np.ndarr
     """The driveline's CVT loss at zero input torque [N·m] (the drag and pump losses), from its
     map (``MapLookup.no_load_loss_nm``). The diagnosis runs on a map lookup (the simulator's
     kernel needs one too); any other loss is refused."""
-    owner = getattr(dl.cvt_loss, "__self__", None)
-    if owner is None or not hasattr(owner, "no_load_loss_nm"):
+    owner = lookup_behind(dl.cvt_loss)
+    if not hasattr(owner, "no_load_loss_nm"):
         raise ValueError(
             f"the diagnosis needs the CVT loss as a map lookup (benchkit.maps.MapLookup), got {dl.cvt_loss!r}"
         )

@@ -71,15 +71,10 @@ def scaled_cvt_loss(loss: CvtLoss, k: float) -> CvtLoss:
     A map lookup is scaled as a map (``MapSet.scaled_in_torque``), so that the simulator's
     compiled loop can run it; any other loss function is wrapped.
     """
-    owner = getattr(loss, "__self__", None)
-    if (
-        getattr(loss, "__name__", "") == "torque_loss_nm"
-        and owner is not None
-        and hasattr(owner, "maps")
-        and hasattr(owner, "bound")
-    ):
-        from benchkit.maps.lookup import MapLookup
+    from benchkit.maps.lookup import MapLookup, lookup_behind
 
+    owner = lookup_behind(loss)
+    if hasattr(owner, "maps") and hasattr(owner, "bound"):
         return MapLookup(owner.maps.scaled_in_torque(k), owner.method, bound=owner.bound).torque_loss_nm
 
     def scaled(ratio, n, t):

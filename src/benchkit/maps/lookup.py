@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
@@ -308,6 +308,13 @@ class MapLookup:
         t = np.abs(np.asarray(input_torque_nm, dtype=float))
         t = np.where(t < t1, t1, t)
         return 1.0 - self._loss_array(ratio, input_speed_rpm, t) / t  # Eq. 44
+
+
+def lookup_behind(loss: object) -> Any:
+    """The object whose ``torque_loss_nm`` method ``loss`` is (a :class:`MapLookup`, or another
+    object with that method, such as a tabulated loss), or None for any other loss function."""
+    owner = getattr(loss, "__self__", None)
+    return owner if owner is not None and getattr(loss, "__name__", "") == "torque_loss_nm" else None
 
 
 def _is_scalar(x: object) -> bool:

@@ -52,11 +52,10 @@ IMPLEMENTATIONS = ("compiled", "python")
 
 def loss_tables_of(loss: CvtLoss | None) -> LossTables | None:
     """The :class:`~benchkit.maps.lookup.LossTables` behind ``loss``, or None."""
-    owner = getattr(loss, "__self__", None)
-    get = getattr(owner, "loss_tables", None)
-    if get is None or getattr(loss, "__name__", "") != "torque_loss_nm":
-        return None
-    return get()
+    from benchkit.maps.lookup import lookup_behind
+
+    get = getattr(lookup_behind(loss), "loss_tables", None)
+    return None if get is None else get()
 
 
 class TabulatedLoss:
