@@ -20,11 +20,11 @@ measured it, at the bench's 80 °C):
 
 from __future__ import annotations
 
-from bisect import bisect_right
 from functools import lru_cache
 
 import numpy as np
 
+from benchkit.virtual.lookup import cell
 from benchkit.virtual.truth import get_truth
 
 BENCH_OIL_C = 80.0
@@ -54,15 +54,6 @@ def _coefficients(truth_name: str = "paper") -> list[float]:
     return q.ravel().tolist()
 
 
-def _cell(axis, x):
-    if x <= axis[0]:
-        return 0, 0.0
-    if x >= axis[-1]:
-        return len(axis) - 2, 1.0
-    k = bisect_right(axis, x) - 1
-    return k, (x - axis[k]) / (axis[k + 1] - axis[k])
-
-
 def band_speed_rpm(n: float) -> float:
     """The bench speed of n's band (Eq. 45): 1000 up to 1250, 1500 up to 1750, ..., 3000 above 2750."""
     for edge, speed in zip((1250.0, 1750.0, 2250.0, 2750.0), BENCH_SPEEDS_RPM):
@@ -83,9 +74,9 @@ class CvtLoss:
     def base(self, ratio: float, n: float, torque: float, oil_c: float) -> float:
         """The tabulated truth L(i, n, T, theta) [N·m]."""
         a = max(abs(torque), 0.5)
-        ki, wi = _cell(_RATIOS, ratio)
-        kn, wn = _cell(_SPEEDS, n)
-        ko, wo = _cell(_OILS, oil_c)
+        ki, wi = cell(_RATIOS, ratio)
+        kn, wn = cell(_SPEEDS, n)
+        ko, wo = cell(_OILS, oil_c)
         q, ns, no = self.q, self._n_s, self._n_o
         out = 0.0
         for di, fi in ((0, 1.0 - wi), (1, wi)):

@@ -39,7 +39,7 @@ import json
 import os
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -63,7 +63,6 @@ __all__ = [
     "write_drum_folder",
 ]
 
-EFFECTS = ("oil_temperature", "ratio_tracking", "speed_interpolation", "engine_map", "road_load")
 STANDSTILL_MODES = ("drive", "neutral")
 
 
@@ -78,7 +77,12 @@ class DrumEffects:
     road_load: float = 0.0
 
     def only(self, name: str) -> DrumEffects:
+        """The effects with every one but ``name`` off."""
         return DrumEffects(**{name: getattr(self, name)})
+
+
+#: the hidden effects' names, in the order of :class:`DrumEffects`
+EFFECTS = tuple(f.name for f in fields(DrumEffects))
 
 
 #: the paper's conditions (Tables 4 and 5): cycles with the human driver, constant speeds both ways

@@ -11,8 +11,23 @@ from bisect import bisect_right
 from dataclasses import dataclass
 
 
-def _cell(axis: tuple[float, ...], x: float) -> tuple[int, float]:
-    """Index k and weight w of x in ``axis`` so that x = (1 - w) axis[k] + w axis[k + 1], held at the ends."""
+def cell(axis: tuple[float, ...], x: float) -> tuple[int, float]:
+    """Index k and weight w of x in ``axis`` so that x = (1 - w) axis[k] + w axis[k + 1], held at the ends.
+
+    Parameters
+    ----------
+    axis : tuple of float
+        Increasing grid values, at least two.
+    x : float
+        The value to place on the grid (beyond the ends: the end cell, w 0 or 1).
+
+    Returns
+    -------
+    k : int
+        Index of the cell's left node, 0 .. len(axis) - 2.
+    w : float
+        Weight of the right node, 0..1 [-].
+    """
     if x <= axis[0]:
         return 0, 0.0
     if x >= axis[-1]:
@@ -35,7 +50,7 @@ class Curve:
             raise ValueError("curve x must increase")
 
     def __call__(self, x: float) -> float:
-        k, w = _cell(self.x, x)
+        k, w = cell(self.x, x)
         return self.y[k] + w * (self.y[k + 1] - self.y[k])
 
 
@@ -55,8 +70,8 @@ class Table:
                 raise ValueError("table axes need at least 2 increasing values")
 
     def __call__(self, x: float, y: float) -> float:
-        a, u = _cell(self.x, x)
-        b, v = _cell(self.y, y)
+        a, u = cell(self.x, x)
+        b, v = cell(self.y, y)
         r0, r1 = self.z[a], self.z[a + 1]
         lo = r0[b] + v * (r0[b + 1] - r0[b])
         hi = r1[b] + v * (r1[b + 1] - r1[b])
