@@ -42,6 +42,7 @@ applicable) for ``engine_map`` and ``ratio_tracking``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from itertools import combinations
 
@@ -279,44 +280,54 @@ def _torque_tests(s: pd.DataFrame, lags: int, fuel_total: float) -> list[CauseTe
     return out
 
 
+def _linear_cause(
+    cause: str,
+    statistic: str,
+    y: np.ndarray,
+    covariate: np.ndarray,
+    names: tuple[str, str],
+    fuel_part: Callable[[np.ndarray], np.ndarray],
+    lags: int,
+    groups: np.ndarray,
+    fuel_total: float,
+) -> CauseTest:
+    """The cause whose residual ``y`` is linear in (1, ``covariate``): Wald test of both coefficients
+    (``names`` in the effect); its share of the fuel is ``fuel_part`` [L/h] of the fitted residual."""
+    x = np.column_stack([np.ones_like(covariate), covariate])  # (add_constant skips a constant covariate)
+    fit = _Fit(y, x, lags)
+    share, share_abs = _per_test_share(fuel_part(x @ fit.params), groups, fuel_total)
+    effect = {names[0]: fit.params[0], names[1]: fit.params[1]}
+    return CauseTest(cause, statistic, fit.wald_p([0, 1]), 1.0, share, effect, share_abs_pct=share_abs)
+
+
 def test_causes(s: pd.DataFrame, torque_top_nm: float) -> list[CauseTest]:
     """The five tests on the replayed samples ``s`` (see module docstring)."""
     lags = _hac_lags(len(s))
     fuel_total = float(s["fuel_rate_lph"].sum())
     groups = s["test"].to_numpy()
-    u = s["speed_kmh"].to_numpy()
     out = _torque_tests(s, lags, fuel_total)
-    load = s["engine_torque_nm"].to_numpy() / torque_top_nm
-    x_f = np.column_stack([np.ones_like(load), load])  # (add_constant skips a constant load)
-    fit_f = _Fit(s["fuel_residual_rel"].to_numpy(), x_f, lags)
-    share_f, share_f_abs = _per_test_share(s["fuel_model_lph"].to_numpy() * (x_f @ fit_f.params), groups, fuel_total)
-    out.append(
-        CauseTest(
+    fuel_model = s["fuel_model_lph"].to_numpy()
+    at_model_ratio = (s["fuel_model_lph"] - s["fuel_at_model_ratio_lph"]).to_numpy()
+    for cause, statistic, column, covariate, names, fuel_part in (
+        (
             "engine_map",
             "Wald, relative fuel residual on (1, load)",
-            fit_f.wald_p([0, 1]),
-            1.0,
-            share_f,
-            {"bias": fit_f.params[0], "bias_per_load": fit_f.params[1]},
-            share_abs_pct=share_f_abs,
-        )
-    )
-    x_r = np.column_stack([np.ones_like(u), u])
-    fit_r = _Fit(s["ratio_residual_log"].to_numpy(), x_r, lags)
-    share_r, share_r_abs = _per_test_share(
-        (s["fuel_model_lph"] - s["fuel_at_model_ratio_lph"]).to_numpy(), groups, fuel_total
-    )
-    out.append(
-        CauseTest(
+            "fuel_residual_rel",
+            s["engine_torque_nm"].to_numpy() / torque_top_nm,
+            ("bias", "bias_per_load"),
+            lambda fitted: fuel_model * fitted,
+        ),
+        (
             "ratio_tracking",
             "Wald, log ratio residual on (1, u)",
-            fit_r.wald_p([0, 1]),
-            1.0,
-            share_r,
-            {"log_ratio_bias": fit_r.params[0], "log_ratio_per_kmh": fit_r.params[1]},
-            share_abs_pct=share_r_abs,
-        )
-    )
+            "ratio_residual_log",
+            s["speed_kmh"].to_numpy(),
+            ("log_ratio_bias", "log_ratio_per_kmh"),
+            lambda fitted: at_model_ratio,
+        ),
+    ):
+        y = s[column].to_numpy()
+        out.append(_linear_cause(cause, statistic, y, covariate, names, fuel_part, lags, groups, fuel_total))
     adj = holm([c.p for c in out])
     for c, a in zip(out, adj):
         c.p_holm = float(a)

@@ -23,6 +23,19 @@ from benchkit.sim.schedule import SpeedSchedule
 
 @dataclass(frozen=True)
 class Extension:
+    """A named cause's model extension (an entry of :data:`EXTENSIONS`).
+
+    Attributes
+    ----------
+    name : str
+        The cause it extends the model for (``benchkit.diagnose.causes.CAUSES``).
+    describe : callable
+        The fitted effect (the cause test's ``effect``) -> one line saying what was changed.
+    for_test : callable
+        (driveline, effect, drum log, context) -> the extended driveline, for a forecast of that
+        drum test.
+    """
+
     name: str
     describe: Callable[[dict], str]
     for_test: Callable[[Driveline, dict, DrumLog, dict], Driveline]
@@ -31,9 +44,26 @@ class Extension:
 EXTENSIONS: dict[str, Extension] = {}
 
 
-def register(name: str, describe: Callable[[dict], str]):
+def register(name: str, describe: str | Callable[[dict], str]):
+    """A decorator registering its function as the extension ``name`` in :data:`EXTENSIONS`.
+
+    Parameters
+    ----------
+    name : str
+        The cause the extension is for.
+    describe : str or callable
+        A ``str.format`` template over the effect's keys (``"{weight:.3g}"``), or a function of
+        the effect returning the line.
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the function unchanged.
+    """
+    text = describe.format_map if isinstance(describe, str) else describe
+
     def deco(fn):
-        EXTENSIONS[name] = Extension(name, describe, fn)
+        EXTENSIONS[name] = Extension(name, text, fn)
         return fn
 
     return deco
@@ -41,10 +71,7 @@ def register(name: str, describe: Callable[[dict], str]):
 
 @register(
     "road_load",
-    lambda e: (
-        f"road load refitted: f0 {e['df0_n']:+.1f} N, f1 {e['df1_n_per_kmh']:+.3f} N/(km/h), "
-        f"f2 {e['df2_n_per_kmh2']:+.5f} N/(km/h)^2"
-    ),
+    "road load refitted: f0 {df0_n:+.1f} N, f1 {df1_n_per_kmh:+.3f} N/(km/h), f2 {df2_n_per_kmh2:+.5f} N/(km/h)^2",
 )
 def _road(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     r = dl.road
@@ -54,7 +81,7 @@ def _road(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     )
 
 
-@register("engine_map", lambda e: f"fuel map x (1 {e['bias']:+.4f} {e['bias_per_load']:+.4f} T/T_top)")
+@register("engine_map", "fuel map x (1 {bias:+.4f} {bias_per_load:+.4f} T/T_top)")
 def _engine(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     eng = dl.engine
     t_top = max(eng.max_torque_nm)
@@ -67,10 +94,8 @@ def _engine(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
 
 @register(
     "ratio_tracking",
-    lambda e: (
-        f"ratio schedule learned from the measured ratios: target input speed x "
-        f"exp({e['log_ratio_bias']:+.4f} {e['log_ratio_per_kmh']:+.5f} u)"
-    ),
+    "ratio schedule learned from the measured ratios: target input speed x "
+    "exp({log_ratio_bias:+.4f} {log_ratio_per_kmh:+.5f} u)",
 )
 def _ratio(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     s = dl.schedule
@@ -118,8 +143,7 @@ def _oil(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
 
 
 @register(
-    "speed_interpolation",
-    lambda e: f"CVT loss varying across speed: piecewise map + {e['weight']:.3g} x (interpolated - piecewise)",
+    "speed_interpolation", "CVT loss varying across speed: piecewise map + {weight:.3g} x (interpolated - piecewise)"
 )
 def _interp(dl: Driveline, e: dict, log: DrumLog, ctx: dict) -> Driveline:
     # the kernel's loss law: max(0, L_rule + w (L_interpolated - L_rule)) on the same map tables

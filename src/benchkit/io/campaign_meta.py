@@ -5,16 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal, Optional
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    PositiveFloat,
-    ValidationError,
-    field_validator,
-)
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, field_validator
 
-from benchkit.io.errors import InputError, pydantic_problem, read_json_object
+from benchkit.io.errors import InputError, read_json_object, validated
 from benchkit.io.plausible import CAMPAIGN_RANGES, check_json_numbers
 
 
@@ -89,10 +82,7 @@ def read_campaign_meta(folder: str | Path) -> CampaignMeta:
         )
     raw = read_json_object(path)
     check_json_numbers(raw, path, CAMPAIGN_RANGES)  # finite and in range, key named
-    try:
-        meta = CampaignMeta.model_validate(raw)
-    except ValidationError as exc:
-        raise InputError(path, pydantic_problem(exc)) from None
+    meta = validated(CampaignMeta, raw, path)
     if meta.campaign is None:
         meta.campaign = folder.name
     return meta

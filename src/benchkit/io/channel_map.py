@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Optional
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from benchkit.io.errors import InputError, pydantic_problem
+from benchkit.io.errors import InputError, validated
 from benchkit.io.units import UnitProblem, conversion
 
 #: every channel a run log can carry (data contract section 1)
@@ -129,10 +129,7 @@ def log_source(extra: dict | None, path: str | Path) -> LogSource:
             )
         if isinstance(entry, str):
             entry = {"channel": entry}
-        try:
-            spec = ChannelSpec.model_validate(entry)
-        except ValidationError as exc:
-            raise InputError(path, pydantic_problem(exc).replace("key '", f"key 'channel_map.{name}.")) from None
+        spec = validated(ChannelSpec, entry, path, key_prefix=f"channel_map.{name}.")
         key = (spec.group, spec.channel)
         if key in seen:
             raise InputError(
@@ -148,10 +145,7 @@ def log_source(extra: dict | None, path: str | Path) -> LogSource:
             except UnitProblem as exc:
                 raise InputError(path, f"key 'channel_map.{name}.unit': {exc}", channel=spec.channel) from None
         pairs.append((name, spec))
-    try:
-        dialect = CsvDialect.model_validate(extra.get("csv", {}))
-    except ValidationError as exc:
-        raise InputError(path, pydantic_problem(exc).replace("key '", "key 'csv.")) from None
+    dialect = validated(CsvDialect, extra.get("csv", {}), path, key_prefix="csv.")
     if dialect.delimiter == "," and dialect.decimal_mark == ",":
         raise InputError(
             path,

@@ -3,6 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    from pydantic import BaseModel
+
+Model = TypeVar("Model", bound="BaseModel")
 
 
 class InputError(Exception):
@@ -52,6 +58,38 @@ def pydantic_problem(exc) -> str:
         loc = ".".join(str(x) for x in e["loc"]) or "(top level)"
         parts.append(f"key '{loc}': " + ("required key is missing" if e["type"] == "missing" else e["msg"]))
     return "; ".join(parts)
+
+
+def validated(model: type[Model], raw: object, path: str | Path, key_prefix: str = "") -> Model:
+    """``raw`` validated as ``model``, or an :class:`InputError` naming ``path`` and every key at fault.
+
+    Parameters
+    ----------
+    model : type
+        The pydantic model the data must match.
+    raw : object
+        The data as read (a dict from JSON, TOML or YAML).
+    path : str or Path
+        The file the data came from, named in the error.
+    key_prefix : str, optional
+        Dotted path of ``raw`` inside its file (``"csv."``), put before every key the error names.
+
+    Returns
+    -------
+    pydantic.BaseModel
+        The validated ``model`` instance.
+
+    Raises
+    ------
+    InputError
+        When ``raw`` does not match ``model`` (:func:`pydantic_problem` names every key).
+    """
+    from pydantic import ValidationError
+
+    try:
+        return model.model_validate(raw)
+    except ValidationError as exc:
+        raise InputError(path, pydantic_problem(exc).replace("key '", f"key '{key_prefix}")) from None
 
 
 def read_json_object(path: Path) -> dict:

@@ -12,18 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal, Optional
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    PositiveFloat,
-    ValidationError,
-    model_validator,
-)
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
 
 from benchkit.io.containment import resolve_inside
 from benchkit.io.engine_names import RENAMED_ENGINES  # former engine.model names, refused naming the new one
-from benchkit.io.errors import InputError, pydantic_problem, read_json_object
+from benchkit.io.errors import InputError, read_json_object, validated
 from benchkit.io.plausible import VEHICLE_RANGES, check_json_numbers
 
 
@@ -176,10 +169,7 @@ def parse_vehicle(raw: dict, source: str | Path = "vehicle.json") -> VehicleSpec
     """Validate a vehicle dict; errors name ``source`` and the key (numbers finite and in
     :data:`benchkit.io.plausible.VEHICLE_RANGES`)."""
     check_json_numbers(raw, source, VEHICLE_RANGES)
-    try:
-        return VehicleSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise InputError(source, pydantic_problem(exc)) from None
+    return validated(VehicleSpec, raw, source)
 
 
 def read_vehicle(path: str | Path) -> tuple[VehicleSpec, Path]:

@@ -81,6 +81,22 @@ RANGES = {
 #: the attributes the engine choices are made from (checked against :data:`RANGES` whenever the
 #: engine is not a measured one, whatever ``limits`` says: the engine model's valid range)
 ENGINE_ATTRIBUTES = ("rated_power_kw", "rated_speed_rpm", "displacement_l", "cylinders")
+#: the attributes of a :class:`CarSpec` its :class:`~benchkit.sim.model.Driveline` takes as they are
+_AS_STATED = (
+    "name",
+    "mass_kg",
+    "wheel_radius_m",
+    "final_drive_ratio",
+    "j_engine_kgm2",
+    "j_cvt_input_kgm2",
+    "j_cvt_output_kgm2",
+    "j_wheel_kgm2",
+    "n_wheels",
+    "tcc_lock_kmh",
+    "tcc_unlock_kmh",
+    "fuel_density_kg_per_l",
+    "standstill",
+)
 #: how a spec's numbers are checked: ``passenger-car`` against :data:`RANGES` (a data sheet's
 #: attributes), ``data-contract`` by the ``vehicle.json`` reader already (``benchkit.io.vehicle``,
 #: the contract's wider plausible ranges: a truck's vehicle.json reads as before)
@@ -329,27 +345,15 @@ def build_car(spec: CarSpec, cvt_loss: CvtLoss, *, cycles=()) -> Driveline:
     assert spec.ratio_min is not None and spec.ratio_max is not None
     tc = spec.torque_converter if spec.torque_converter is not None else default_torque_converter(spec.stall_k)
     dl = Driveline(
-        name=spec.name,
         engine=engine,
         torque_converter=tc,
         road=spec.road_load,
         cvt_loss=cvt_loss,
         schedule=_PLACEHOLDER,
-        mass_kg=spec.mass_kg,
-        wheel_radius_m=spec.wheel_radius_m,
-        final_drive_ratio=spec.final_drive_ratio,
         ratio_min=float(spec.ratio_min),
         ratio_max=float(spec.ratio_max),
-        j_engine_kgm2=spec.j_engine_kgm2,
-        j_cvt_input_kgm2=spec.j_cvt_input_kgm2,
-        j_cvt_output_kgm2=spec.j_cvt_output_kgm2,
-        j_wheel_kgm2=spec.j_wheel_kgm2,
-        n_wheels=spec.n_wheels,
-        tcc_lock_kmh=spec.tcc_lock_kmh,
-        tcc_unlock_kmh=spec.tcc_unlock_kmh,
-        fuel_density_kg_per_l=spec.fuel_density_kg_per_l,
-        standstill=spec.standstill,
         notes={**spec.notes, "engine": "measured" if spec.engine is not None else spec.engine_option},
+        **{k: getattr(spec, k) for k in _AS_STATED},
     )
     dl.schedule = spec.schedule if spec.schedule is not None else variogram_for(dl)
     return dl

@@ -191,6 +191,7 @@ class Cycle:
         Returns
         -------
         Cycle
+            The window, its time [s] counted from ``start_s``.
         """
         a, b = float(start_s), float(end_s)
         if not a < b:
@@ -257,6 +258,8 @@ class Cycle:
         Returns
         -------
         Cycle
+            The same cycle (name, phases, every other field) with time [s], speed [km/h] and
+            grade on the new grid.
 
         Raises
         ------

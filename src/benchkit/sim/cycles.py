@@ -122,6 +122,7 @@ def get_cycle(name: str | Path) -> Cycle:
     Returns
     -------
     Cycle
+        The cycle: time [s], speed [km/h], grade and its named phases.
 
     Raises
     ------

@@ -11,13 +11,13 @@ torque), Eq. 5 (fuel flow from the fuel map), Eq. 36 (accessory torque).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from benchkit.io.tables import read_engine_tables
+from benchkit.io.tables import EngineTables, read_engine_tables
 from benchkit.jit import python
 from benchkit.sim import physics
 from benchkit.sim.physics import RPM_TO_RADS  # noqa: F401 - re-exported for the engine's users
@@ -26,9 +26,10 @@ from benchkit.sim.physics import RPM_TO_RADS  # noqa: F401 - re-exported for the
 GASOLINE_LHV_J_PER_G = 43_000.0
 
 
-@dataclass
-class Engine:
-    """An engine from its full-load, motoring and fuel maps.
+@dataclass(frozen=True)
+class Engine(EngineTables):
+    """An engine from its full-load, motoring and fuel maps (the tables of
+    :class:`benchkit.io.tables.EngineTables`), with its accessory load and idle control.
 
     Parameters
     ----------
@@ -54,12 +55,6 @@ class Engine:
         contract's default, linear in throttle between motoring (0 %) and full load (100 %)
     """
 
-    speeds_rpm: list[float]
-    max_torque_nm: list[float]
-    motoring_torque_nm: list[float]
-    fuel_speeds_rpm: list[float]
-    fuel_torques_nm: list[float]
-    fuel_g_per_s: list[list[float]]
     accessory: list[tuple[float, float]]
     fuel_cutoff_rpm: float = 1100.0
     idle_speed_rpm: float = 750.0
@@ -165,12 +160,7 @@ def engine_from_files(
     """
     t = read_engine_tables(fuel_map, full_load)
     return Engine(
-        speeds_rpm=t.speeds_rpm,
-        max_torque_nm=t.max_torque_nm,
-        motoring_torque_nm=t.motoring_torque_nm,
-        fuel_speeds_rpm=t.fuel_speeds_rpm,
-        fuel_torques_nm=t.fuel_torques_nm,
-        fuel_g_per_s=t.fuel_g_per_s,
+        **asdict(t),
         accessory=[(float(a), float(b)) for a, b in accessory],
         fuel_cutoff_rpm=fuel_cutoff_rpm,
         idle_speed_rpm=idle_speed_rpm,

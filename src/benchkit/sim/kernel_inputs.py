@@ -95,18 +95,22 @@ OilIn = namedtuple(
     ),
 )
 
-#: per-variant outputs, in column order
-OUT = (
-    "fuel_g",
-    "distance_km",
-    "engine_work_j",
-    "engine_work_positive_j",
+#: where the engine's work goes (the energy audit's sinks, ``benchkit.sim.loop.AUDIT``) [J]
+ENERGY_SINKS = (
     "accessory_loss_j",
     "tc_loss_j",
     "cvt_loss_j",
     "brake_energy_j",
     "road_load_work_j",
     "kinetic_energy_change_j",
+)
+#: per-variant outputs, in column order
+OUT = (
+    "fuel_g",
+    "distance_km",
+    "engine_work_j",
+    "engine_work_positive_j",
+    *ENERGY_SINKS,
     "max_abs_deviation_kmh",
     "sum_sq_deviation_kmh2",
     "steps_outside_tolerance",

@@ -16,7 +16,7 @@ import pandas as pd
 
 from benchkit.sim.cycles import Cycle
 from benchkit.sim.engine import GASOLINE_LHV_J_PER_G
-from benchkit.sim.kernel_inputs import OUT, S_FUEL_CUM_L, S_SPEED_KMH, S_TIME, SERIES
+from benchkit.sim.kernel_inputs import ENERGY_SINKS, OUT, S_FUEL_CUM_L, S_SPEED_KMH, S_TIME, SERIES
 from benchkit.sim.model import Driveline
 
 __all__ = [
@@ -35,16 +35,8 @@ __all__ = [
 
 #: largest stable time step [s] (at 1 s the idle controller overshoots; seen on UDDS at 518 s)
 MAX_DT_S = 0.1
-AUDIT = (
-    "fuel_energy_j",
-    "engine_work_j",
-    "accessory_loss_j",
-    "tc_loss_j",
-    "cvt_loss_j",
-    "brake_energy_j",
-    "road_load_work_j",
-    "kinetic_energy_change_j",
-)
+#: the energy audit of a forecast [J]: the fuel's energy, the engine's work and where it went
+AUDIT = ("fuel_energy_j", "engine_work_j", *ENERGY_SINKS)
 
 
 @dataclass
@@ -81,8 +73,8 @@ class SimResult:
 
 
 def audit_residual(a: dict) -> float:
-    """Engine work minus where it went (``AUDIT[2:]``), as a share of the positive engine work [-]."""
-    out = sum(a[k] for k in AUDIT[2:])
+    """Engine work minus where it went (``ENERGY_SINKS``), as a share of the positive engine work [-]."""
+    out = sum(a[k] for k in ENERGY_SINKS)
     return (a["engine_work_j"] - out) / max(a["engine_work_positive_j"], 1.0)
 
 

@@ -38,12 +38,11 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    ValidationError,
     field_validator,
     model_validator,
 )
 
-from benchkit.io.errors import InputError, pydantic_problem
+from benchkit.io.errors import InputError, validated
 from benchkit.sim.loop import MAX_DT_S
 from benchkit.sweep.parameters import PARAMETERS
 
@@ -250,9 +249,6 @@ def read_spec(path: str | Path) -> SweepSpec:
         raise InputError(path, "a sweep spec is a .toml, .yaml or .yml file")
     if not isinstance(raw, dict):
         raise InputError(path, "expected a table of keys at the top level")
-    try:
-        spec = SweepSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise InputError(path, pydantic_problem(exc)) from None
+    spec = validated(SweepSpec, raw, path)
     spec.source = str(path)
     return spec
