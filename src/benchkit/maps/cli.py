@@ -12,7 +12,7 @@ from typing import Optional
 
 import typer
 
-from benchkit.cli_options import CAMPAIGN, MAP_VERSION, PROCESSED
+from benchkit.cli_options import CAMPAIGN, MAP_VERSION, PROCESSED, with_shared_options
 from benchkit.cli_output import emit_json as _emit_json
 from benchkit.cli_output import err as _err
 from benchkit.cli_output import fail as _fail
@@ -23,11 +23,16 @@ from benchkit.io.errors import InputError
 PROCESSED_DEFAULT = Path("processed")
 
 _Processed, _Campaign, _Version = PROCESSED, CAMPAIGN, MAP_VERSION
-#: the options ``maps --speed N`` and ``maps show --speed N`` share
-_Ratio = typer.Option(None, "--ratio", help="Show the Figure 6 view at this grid ratio.")
-_Json = typer.Option(False, "--json", help="Print the grid values with bounds as JSON.")
-_PlotsDir = typer.Option(None, "--plots-dir", help="Where to write the PNGs.")
-_NoPlots = typer.Option(False, "--no-plots", help="Do not write the PNGs.")
+#: the options ``maps --speed N`` and ``maps show --speed N`` share (``show`` takes them by name)
+SHOW_OPTIONS = (
+    ("ratio", Optional[float], typer.Option(None, "--ratio", help="Show the Figure 6 view at this grid ratio.")),
+    ("campaign", Optional[str], CAMPAIGN),
+    ("version", str, MAP_VERSION),
+    ("processed", Path, PROCESSED),
+    ("as_json", bool, typer.Option(False, "--json", help="Print the grid values with bounds as JSON.")),
+    ("plots_dir", Optional[Path], typer.Option(None, "--plots-dir", help="Where to write the PNGs.")),
+    ("no_plots", bool, typer.Option(False, "--no-plots", help="Do not write the PNGs.")),
+)
 
 
 # the command's choices (a test in tests/test_cli.py holds LookupMethod equal to the keys of
@@ -50,13 +55,33 @@ def show(
     processed: Path,
     as_json: bool,
     plots_dir: Optional[Path],
-    plots: bool,
+    no_plots: bool,
 ) -> None:
-    """The ``show`` command body (also run by ``benchkit maps --speed N``)."""
+    """The ``show`` command body (also run by ``benchkit maps --speed N``).
+
+    Parameters
+    ----------
+    speed : float
+        The speed band to show [r/min].
+    ratio : float or None
+        With a value, the Figure 6 view at this grid ratio [-].
+    campaign : str or None
+        The campaign whose map to show (None: the default one, ``benchkit.cli_options.CAMPAIGN``).
+    version : str
+        The map artefact version (``latest``, ``v0002`` or ``2``).
+    processed : Path
+        The processed root holding ``<campaign>/maps/``.
+    as_json : bool
+        Print the grid values with bounds as one JSON object instead of the table.
+    plots_dir : Path or None
+        Where to write the PNGs (None: beside the map).
+    no_plots : bool
+        Write no PNG.
+    """
     from benchkit.maps.show import show_map, summary_lines, view_json, view_table
 
     try:
-        view = show_map(processed, campaign, version, speed, ratio, plots=plots, plots_dir=plots_dir)
+        view = show_map(processed, campaign, version, speed, ratio, plots=not no_plots, plots_dir=plots_dir)
     except (InputError, ValueError, OSError) as exc:
         _fail(exc)
     for line in summary_lines(view):
@@ -72,16 +97,11 @@ def register(app: typer.Typer) -> None:
     maps_app = typer.Typer(help="Torque-loss / efficiency maps: build, show (Figures 4-6), export.")
 
     @maps_app.callback(invoke_without_command=True)
+    @with_shared_options(*SHOW_OPTIONS)
     def maps_main(
         ctx: typer.Context,
         speed: Optional[float] = typer.Option(None, "--speed", help="Speed band to show, in r/min (e.g. 2000)."),
-        ratio: Optional[float] = _Ratio,
-        campaign: Optional[str] = _Campaign,
-        version: str = _Version,
-        processed: Path = _Processed,
-        as_json: bool = _Json,
-        plots_dir: Optional[Path] = _PlotsDir,
-        no_plots: bool = _NoPlots,
+        **options,
     ) -> None:
         """Show a band's map (same as `maps show`), or run a subcommand."""
         if ctx.invoked_subcommand is not None:
@@ -90,21 +110,16 @@ def register(app: typer.Typer) -> None:
             typer.echo(ctx.get_help(), err=True)
             _err("error: give --speed (e.g. --speed 2000) or a subcommand")
             raise typer.Exit(2)  # a usage error
-        show(speed, ratio, campaign, version, processed, as_json, plots_dir, not no_plots)
+        show(speed, **options)
 
     @maps_app.command("show")
+    @with_shared_options(*SHOW_OPTIONS)
     def show_cmd(
         speed: float = typer.Option(..., "--speed", help="Speed band, in r/min (e.g. 2000)."),
-        ratio: Optional[float] = _Ratio,
-        campaign: Optional[str] = _Campaign,
-        version: str = _Version,
-        processed: Path = _Processed,
-        as_json: bool = _Json,
-        plots_dir: Optional[Path] = _PlotsDir,
-        no_plots: bool = _NoPlots,
+        **options,
     ) -> None:
         """Print a band's efficiency map (ratio x torque) and write Figures 4-6 as PNG."""
-        show(speed, ratio, campaign, version, processed, as_json, plots_dir, not no_plots)
+        show(speed, **options)
 
     maps_app.command("build")(build_cmd)
     maps_app.command("export")(export_cmd)

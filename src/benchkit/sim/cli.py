@@ -50,6 +50,10 @@ _SCHEDULE_OPTION = typer.Option(
 
 _METHOD_OPTION = typer.Option("piecewise", "--method", help="Map lookup: piecewise (Eq. 45) or interpolated.")
 
+_MODE_OPTION = typer.Option("driver", "--mode", help="Driver model: driver (human-like) or cruise (tight).")
+
+_JSON_OPTION = typer.Option(False, "--json", help="Print the result as one JSON object on stdout.")
+
 _ALL_OPTION = typer.Option(
     False, "--all", help="Every condition of the paper's Tables 4 and 5, against the drum tests."
 )
@@ -91,7 +95,7 @@ _FUEL_SCALE_OPTION = typer.Option(
 
 def forecast_cmd(
     condition: str = _CONDITION_OPTION,
-    mode: DriverMode = typer.Option("driver", "--mode", help="Driver model: driver (human-like) or cruise (tight)."),
+    mode: DriverMode = _MODE_OPTION,
     preset: Optional[str] = _PRESET_OPTION,
     vehicle: Optional[Path] = _VEHICLE_OPTION,
     schedule: Optional[Path] = _SCHEDULE_OPTION,
@@ -106,7 +110,7 @@ def forecast_cmd(
     out: Path = _OUT_OPTION,
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write the time-series plot (PNG)."),
     fuel_scale: float = _FUEL_SCALE_OPTION,
-    as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
+    as_json: bool = _JSON_OPTION,
 ) -> None:
     """Forecast fuel consumption [L/100 km] with the forward driveline model and a map artefact.
 
@@ -226,14 +230,12 @@ def compare_cmd(
         None, "--against-campaign", help="Campaign of the second map (default: the first one's)."
     ),
     against_version: str = typer.Option("latest", "--against-version", help="Version of the second map."),
-    mode: DriverMode = typer.Option("driver", "--mode", help="Driver model: driver (human-like) or cruise (tight)."),
-    preset: Optional[str] = typer.Option(None, "--preset", help="Vehicle preset (paper-car, the default)."),
-    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="vehicle.json instead of a preset."),
-    schedule: Optional[Path] = typer.Option(None, "--schedule", help="Ratio schedule CSV for both forecasts."),
-    method: LookupMethod = typer.Option(
-        "piecewise", "--method", help="Map lookup: piecewise (Eq. 45) or interpolated."
-    ),
-    as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
+    mode: DriverMode = _MODE_OPTION,
+    preset: Optional[str] = _PRESET_OPTION,
+    vehicle: Optional[Path] = _VEHICLE_OPTION,
+    schedule: Optional[Path] = _SCHEDULE_OPTION,
+    method: LookupMethod = _METHOD_OPTION,
+    as_json: bool = _JSON_OPTION,
 ) -> None:
     """Forecast one car on one condition with two CVT maps: each forecast with its 95 % interval,
     and the difference (second minus first) with the interval of the difference, in which the
@@ -267,8 +269,8 @@ def compare_cmd(
 
 
 def variogram_cmd(
-    preset: Optional[str] = typer.Option(None, "--preset", help="Vehicle preset (paper-car, the default)."),
-    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="vehicle.json instead of a preset."),
+    preset: Optional[str] = _PRESET_OPTION,
+    vehicle: Optional[Path] = _VEHICLE_OPTION,
     processed: Path = PROCESSED,
     campaign: Optional[str] = CAMPAIGN,
     version: str = MAP_VERSION,
