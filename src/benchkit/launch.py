@@ -11,6 +11,7 @@ import sys
 
 
 def main() -> None:
+    """Run the ``benchkit`` command line with ``sys.argv``, first saying on stderr when it will compile."""
     from benchkit.jit_cache import announce
 
     announce(sys.argv[1:])

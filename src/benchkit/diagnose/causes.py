@@ -61,6 +61,38 @@ CAUSES = ("oil_temperature", "ratio_tracking", "speed_interpolation", "engine_ma
 
 @dataclass
 class CauseTest:
+    """One cause test of :func:`test_causes`: its statistic, p-values, fuel share and fitted effect.
+
+    Attributes
+    ----------
+    cause : str
+        The cause tested (one of :data:`CAUSES`).
+    statistic : str
+        The test, in words (``"Wald, log ratio residual on (1, u)"``).
+    p : float
+        Its p-value [-].
+    p_holm : float
+        The p-value Holm-adjusted over the five tests [-].
+    share_pct : float
+        Share of the measured fuel the cause's fitted part accounts for, signed (+: the car burns
+        more) [% of fuel].
+    effect : dict
+        The fitted effect, the parameters of the cause's extension (``benchkit.diagnose.extensions``).
+    share_abs_pct : float
+        Each training test's part counted by its size [% of fuel].
+    cv_skill : float or None
+        Torque causes: leave-one-test-out gain of adding the cause (1 - SSE ratio) [-].
+    p_within : float or None
+        Torque causes: p-value of its covariates within the tests (test means removed), beyond the
+        other torque causes [-].
+    selected : bool or None
+        Torque causes: in the selected subset; None for ``engine_map`` and ``ratio_tracking``.
+    significant : bool
+        ``p_holm`` below :data:`ALPHA`.
+    material : bool
+        ``share_abs_pct`` at least :data:`MIN_SHARE_PCT`.
+    """
+
     cause: str
     statistic: str
     p: float

@@ -115,6 +115,18 @@ def summary_lines(doc: dict) -> list[str]:
 
 
 def attribution_line(doc: dict) -> str:
+    """The line a diagnosis prints for its fuel-error attribution.
+
+    Parameters
+    ----------
+    doc : dict
+        A diagnosis record (``diagnosis.json``), with ``fuel_error_attribution_pct``.
+
+    Returns
+    -------
+    str
+        ``"fuel error on the training tests, by cause [% of fuel]: road_load +0.12, ..."``.
+    """
     return "fuel error on the training tests, by cause [% of fuel]: " + ", ".join(
         f"{k} {v:+.2f}" for k, v in doc["fuel_error_attribution_pct"].items()
     )

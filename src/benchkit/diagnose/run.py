@@ -88,6 +88,23 @@ class Diagnosis:
 
 
 def split(tests: list[DrumLog]) -> tuple[list[DrumLog], list[DrumLog]]:
+    """The drum tests split into training and held-out halves, alternately in (condition, mode, repeat) order.
+
+    With two repeats of every condition and mode, each half has one of them: the extension is
+    fitted on one repeat and judged on the other.
+
+    Parameters
+    ----------
+    tests : list of DrumLog
+        The drum folder's tests.
+
+    Returns
+    -------
+    train : list of DrumLog
+        The 1st, 3rd, ... test of that order.
+    held_out : list of DrumLog
+        The 2nd, 4th, ... test.
+    """
     ordered = sorted(tests, key=lambda t: (t.condition, t.mode, t.repeat))
     return ordered[0::2], ordered[1::2]
 

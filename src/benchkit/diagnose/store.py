@@ -21,6 +21,18 @@ _V = re.compile(r"^v(\d{4})\.json$")
 
 
 def versions(folder: Path) -> list[Path]:
+    """The version files ``vNNNN.json`` of ``folder``, oldest first.
+
+    Parameters
+    ----------
+    folder : Path
+        A folder of saved extension versions (:func:`save_extension`).
+
+    Returns
+    -------
+    list of Path
+        The version files in number order; empty when the folder does not exist.
+    """
     return sorted(p for p in folder.glob("v*.json") if _V.match(p.name)) if folder.is_dir() else []
 
 

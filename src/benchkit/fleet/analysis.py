@@ -67,6 +67,7 @@ from benchkit.fleet.intervals import (
     frozen_interval_columns,
     model_interval,
     nested_interval_columns,
+    vehicle_bootstrap_interval,
 )
 from benchkit.fleet.models import (
     COLD_START_MODELS,
@@ -91,42 +92,32 @@ _MEASURED = (
 
 @dataclass
 class FleetAnalysis:
-    table: pd.DataFrame  # per car: measured, baseline and extended forecasts (held out), errors
+    """The fleet analysis of :func:`analyse`: the per-car table, the cause tests and the summary.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        Per car: the measured fuel economy and the baseline and extended forecasts (held out), with
+        their errors.
+    tests : list of dict
+        The cause tests on the fleet's residuals.
+    cause : str
+        The named cause (``none``: none named).
+    extension : str
+        The chosen model's description (empty: the baseline).
+    extensions : tuple of str
+        The names of the extensions the final model carries (``benchkit.fleet.models.EXTENSIONS``).
+    summary : dict
+        The summary record (``analysis.json``): errors with their intervals, the chosen model, the
+        cars left out.
+    """
+
+    table: pd.DataFrame
     tests: list[dict] = field(default_factory=list)
     cause: str = "none"
     extension: str = ""
     extensions: tuple[str, ...] = ()
     summary: dict = field(default_factory=dict)
-
-
-#: resamples of the test vehicles behind the summary's intervals
-BOOTSTRAP_DRAWS = 2000
-
-
-def vehicle_bootstrap_interval(
-    abs_err: np.ndarray,
-    vehicles: np.ndarray,
-    q: tuple[float, ...] = (50.0, 90.0),
-    level: float = 0.90,
-    draws: int = BOOTSTRAP_DRAWS,
-    seed: int = 0,
-) -> np.ndarray:
-    """Percentile intervals [len(q), 2] of the ``q``-th percentiles of ``abs_err`` [%] when the
-    test vehicles (``vehicles``, one id per car) are drawn again with replacement, each with all
-    its cars: the sampling spread of the median and 90th percentile of these held-out errors
-    over other cars like these. The model is not refitted or chosen again per draw, so the spread
-    of what fitting and choosing would do on other cars is not in it (the cost of choosing is
-    measured by :mod:`benchkit.fleet.audit`)."""
-    ids = pd.Series(vehicles)
-    missing = ids.isna() | (ids.astype(str).str.strip() == "")
-    if missing.any():
-        raise ValueError(f"{int(missing.sum())} car(s) without a test vehicle id: the intervals resample vehicles")
-    codes = pd.factorize(ids.astype(str))[0]
-    n_groups = int(codes.max()) + 1
-    counts = np.random.default_rng(seed).multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=draws)
-    stat = np.array([np.percentile(np.repeat(abs_err, c[codes]), q) for c in counts])
-    lo, hi = 50.0 * (1.0 - level), 50.0 * (1.0 + level)
-    return np.percentile(stat, [lo, hi], axis=0).T
 
 
 def _abs_error_summary(out: pd.DataFrame, prefix: str, intervals: bool = True) -> dict:

@@ -49,6 +49,13 @@ class CalibrationCycle(StrEnum):
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``fleet`` command to the root ``app``.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``benchkit`` command line (``benchkit.cli.app``).
+    """
     app.command("fleet")(reporting_write_failures(_folder)(fleet_cmd))
 
 

@@ -12,6 +12,9 @@ tail of the EPA file's WRX kept). The interval is [forecast exp(lo), forecast ex
 The fitted model (``analysis.json``'s ``model``) records the bounds of its own held-out
 residuals (every scored car, leave one test vehicle out), so that a model used on another
 table (``--model-from``) gives its intervals from that file alone.
+
+The summary's intervals of the fleet's median and 90th-percentile errors resample the test
+vehicles (:func:`vehicle_bootstrap_interval`).
 """
 
 from __future__ import annotations
@@ -126,3 +129,33 @@ def read_interval_record(rec) -> dict | None:
         if not out[c][0] <= out[c][1]:
             raise ValueError(f"interval: {c} bounds {out[c]} not ordered")
     return out
+
+
+#: resamples of the test vehicles behind the summary's intervals
+BOOTSTRAP_DRAWS = 2000
+
+
+def vehicle_bootstrap_interval(
+    abs_err: np.ndarray,
+    vehicles: np.ndarray,
+    q: tuple[float, ...] = (50.0, 90.0),
+    level: float = 0.90,
+    draws: int = BOOTSTRAP_DRAWS,
+    seed: int = 0,
+) -> np.ndarray:
+    """Percentile intervals [len(q), 2] of the ``q``-th percentiles of ``abs_err`` [%] when the
+    test vehicles (``vehicles``, one id per car) are drawn again with replacement, each with all
+    its cars: the sampling spread of the median and 90th percentile of these held-out errors
+    over other cars like these. The model is not refitted or chosen again per draw, so the spread
+    of what fitting and choosing would do on other cars is not in it (the cost of choosing is
+    measured by :mod:`benchkit.fleet.audit`)."""
+    ids = pd.Series(vehicles)
+    missing = ids.isna() | (ids.astype(str).str.strip() == "")
+    if missing.any():
+        raise ValueError(f"{int(missing.sum())} car(s) without a test vehicle id: the intervals resample vehicles")
+    codes = pd.factorize(ids.astype(str))[0]
+    n_groups = int(codes.max()) + 1
+    counts = np.random.default_rng(seed).multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=draws)
+    stat = np.array([np.percentile(np.repeat(abs_err, c[codes]), q) for c in counts])
+    lo, hi = 50.0 * (1.0 - level), 50.0 * (1.0 + level)
+    return np.percentile(stat, [lo, hi], axis=0).T

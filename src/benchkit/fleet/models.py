@@ -234,6 +234,18 @@ EXTENSIONS: dict[str, Extension] = {}
 
 
 def register_extension(ext: Extension) -> Extension:
+    """Add ``ext`` to :data:`EXTENSIONS` under its name.
+
+    Parameters
+    ----------
+    ext : Extension
+        The fleet model extension.
+
+    Returns
+    -------
+    Extension
+        ``ext`` itself.
+    """
     EXTENSIONS[ext.name] = ext
     return ext
 

@@ -20,6 +20,24 @@ class ExpCurveSpec(BaseModel):
 
 
 class OutputEquipmentLossSpec(BaseModel):
+    """``output_equipment_loss``: the output equipment's loss as two exponential curves (Eq. 37-38).
+
+    Used when the campaign has no ``output_equipment`` runs (data contract section 1); without
+    either, the paper's Eq. 37-38 are the default.
+
+    Attributes
+    ----------
+    curves : list of ExpCurveSpec
+        The two bound curves T = a exp(b n) [N·m].
+    speed : str
+        The speed n the curves are in: ``input`` or ``output`` [r/min].
+
+    References
+    ----------
+    The paper's Eq. 37-38 (the output equipment's loss; the reducer's use of it is
+    ``docs/reduction.md``).
+    """
+
     model_config = ConfigDict(extra="allow")
     curves: list[ExpCurveSpec] = Field(min_length=2, max_length=2)
     speed: Literal["input", "output"] = "input"

@@ -79,6 +79,18 @@ def _registry():
 
 
 def contract_suffix(contract_channel: str) -> str:
+    """The unit suffix of a contract channel name (``input_torque_nm`` -> ``nm``).
+
+    Parameters
+    ----------
+    contract_channel : str
+        A contract channel name, ending in its unit.
+
+    Returns
+    -------
+    str
+        The part after the last ``_``: the unit family the channel is in (``rpm``, ``nm``, ``c``, ``s``).
+    """
     return contract_channel.rsplit("_", 1)[1]
 
 

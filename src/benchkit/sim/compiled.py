@@ -238,6 +238,26 @@ def model_inputs(m: Driveline, mode: str) -> tuple:
 
 
 def map_input(maps: tuple, interp_weight: float = 0.0) -> MapIn:
+    """The kernel's CVT loss map record from :func:`stacked_tables` and the driveline's loss law.
+
+    Parameters
+    ----------
+    maps : tuple
+        The stacked map tables (rule, speeds [r/min], band edges [r/min], ratios [-], torques
+        [N·m], loss [N·m], slope, k) of :func:`stacked_tables`.
+    interp_weight : float, optional
+        Weight w of the interpolated lookup in L_rule + w (L_interpolated - L_rule) [-]; 0: the
+        map's own speed rule (Eq. 45).
+
+    Returns
+    -------
+    MapIn
+        The record ``benchkit.sim.kernel`` reads.
+
+    References
+    ----------
+    The paper's Eq. 45 (the speed bands of the piecewise lookup).
+    """
     values = (*maps, float(interp_weight))
     return MapIn(*values)
 

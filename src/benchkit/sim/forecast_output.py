@@ -140,6 +140,23 @@ def table_text(t: dict) -> str:
 
 
 def comparison(fa, fb, art_a, art_b, same: bool) -> dict:
+    """The record of ``benchkit compare``: two forecasts of one car with two maps, and their difference.
+
+    Parameters
+    ----------
+    fa, fb : benchkit.sim.forecast.Forecast
+        The forecasts with the first and the second map (``benchkit.sim.forecast.forecast``).
+    art_a, art_b : benchkit.maps.artefact.MapArtefact
+        The two map artefacts.
+    same : bool
+        Both maps are of one campaign (their map parts of the interval cancel in the difference).
+
+    Returns
+    -------
+    dict
+        ``a`` and ``b`` (campaign, version, L/100 km with its 95 % interval, share outside the map
+        [%]), the difference b - a [L/100 km] with its interval, and the same per phase.
+    """
     from benchkit.sim.compare import compare_scope
 
     def one(f, art) -> dict:
@@ -165,6 +182,21 @@ def comparison(fa, fb, art_a, art_b, same: bool) -> dict:
 
 
 def print_comparison(doc: dict, condition: str, mode: str, car: str, as_json: bool) -> None:
+    """Print a :func:`comparison` record: each forecast, then the difference b - a and its phases.
+
+    Parameters
+    ----------
+    doc : dict
+        The record of :func:`comparison`.
+    condition : str
+        The cycle or constant speed.
+    mode : str
+        The driver model.
+    car : str
+        The car's name.
+    as_json : bool
+        With ``--json``: the text goes to stderr (``benchkit.cli_output.result``).
+    """
     for key in ("a", "b"):
         d = doc[key]
         b = d["interval_95_l_per_100km"]

@@ -42,14 +42,46 @@ def _rig_values(columns: dict[str, np.ndarray]) -> list[tuple[str, str, np.ndarr
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write a run log ``columns`` to ``path`` as a CSV with the contract's channel names and units.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write (replaced).
+    columns : dict of str to numpy.ndarray
+        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
+        ``input_torque_nm`` [N·m], ...), one value per sample.
+    """
     pacsv.write_csv(pa.table(columns), path)
 
 
 def write_parquet(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write a run log ``columns`` to ``path`` as Parquet: contract names and units, page checksums on.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write (replaced).
+    columns : dict of str to numpy.ndarray
+        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
+        ``input_torque_nm`` [N·m], ...), one value per sample.
+    """
     pq.write_table(pa.table(columns), path, write_page_checksum=True)
 
 
 def write_mf4(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write a run log ``columns`` to ``path`` as ASAM MDF4: one channel group, rig names and units.
+
+    The rig's channel names and units are :data:`RIG_CHANNELS`; the file states them itself.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write (replaced).
+    columns : dict of str to numpy.ndarray
+        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
+        ``input_torque_nm`` [N·m], ...), one value per sample.
+    """
     from asammdf import MDF, Signal
 
     t = columns["time_s"]
@@ -62,6 +94,18 @@ def write_mf4(path: Path, columns: dict[str, np.ndarray]) -> None:
 
 
 def write_tdms(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write a run log ``columns`` to ``path`` as NI TDMS: group :data:`TDMS_GROUP`, waveform timing.
+
+    The rig's channel names and units are :data:`RIG_CHANNELS`; the file states them itself.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write (replaced).
+    columns : dict of str to numpy.ndarray
+        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
+        ``input_torque_nm`` [N·m], ...), one value per sample.
+    """
     from nptdms import ChannelObject, GroupObject, TdmsWriter
 
     t = columns["time_s"]
@@ -86,6 +130,16 @@ def _semicolon_decimal_comma(columns: dict[str, np.ndarray], names: dict[str, st
 
 
 def write_csv_eu(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write a run log ``columns`` to ``path`` as a UTF-8 CSV with ``;`` and decimal commas, rig names.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write (replaced).
+    columns : dict of str to numpy.ndarray
+        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
+        ``input_torque_nm`` [N·m], ...), one value per sample.
+    """
     path.write_bytes(_semicolon_decimal_comma(columns).encode("utf-8"))
 
 
@@ -96,6 +150,18 @@ EXCEL_ENCODING = "cp1252"
 
 
 def write_csv_excel(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write a run log ``columns`` to ``path`` as Excel saves "CSV" on a German Windows.
+
+    Windows-1252 text, ``;``-separated, decimal commas, the rig's header with :data:`EXCEL_NAMES`.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write (replaced).
+    columns : dict of str to numpy.ndarray
+        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
+        ``input_torque_nm`` [N·m], ...), one value per sample.
+    """
     path.write_bytes(_semicolon_decimal_comma(columns, EXCEL_NAMES).encode(EXCEL_ENCODING))
 
 

@@ -32,6 +32,22 @@ from benchkit.virtual.oil import kinematic_viscosity_mm2s
 
 
 class CvtTruth(Protocol):
+    """A virtual rig's CVT (an entry of :data:`TRUTHS`): its name and its power efficiency.
+
+    ``efficiency`` takes ratio [-], input speed [r/min], input torque [N·m] and oil temperature
+    [°C] (arrays broadcast) and returns output power over input power [-], the efficiency a bench
+    measures (Eq. 42 with the measured ratio, ``docs/paper-readings.md``).
+
+    Attributes
+    ----------
+    name : str
+        The truth's registry key.
+
+    References
+    ----------
+    The paper's Eq. 42 (the efficiency the reducer computes from the measured torques and speeds).
+    """
+
     name: str
 
     def efficiency(self, ratio, input_speed_rpm, input_torque_nm, oil_temp_c):
@@ -42,6 +58,19 @@ TRUTHS: dict[str, Callable[[], CvtTruth]] = {}
 
 
 def register_truth(name: str):
+    """A decorator registering a truth factory as ``name`` in :data:`TRUTHS`.
+
+    Parameters
+    ----------
+    name : str
+        The registry key (``sample --truth``, ``DrumConfig.cvt``).
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the factory unchanged.
+    """
+
     def deco(factory):
         TRUTHS[name] = factory
         return factory

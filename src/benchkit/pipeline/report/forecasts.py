@@ -107,6 +107,24 @@ def forecast_rows(docs: list[dict], preset: str, campaign: str) -> tuple[float |
 
 
 def forecast_table(rep: Path, campaign: str, preset: str, found: list[tuple[Path, dict]]) -> str:
+    """The table of one campaign's forecasts with one preset: uncalibrated, bound maps, calibrated.
+
+    Parameters
+    ----------
+    rep : Path
+        The report's folder.
+    campaign : str
+        The campaign whose map the forecasts used.
+    preset : str
+        The car preset.
+    found : list of (Path, dict)
+        The forecasts' folders and ``forecast.json`` records (:func:`read_forecasts`).
+
+    Returns
+    -------
+    str
+        The table's HTML with its caption [L/100 km].
+    """
     docs = [d for _, d in found]
     paper = preset.startswith("paper-car") and campaign == PAPER_CAMPAIGN
     k, rows = forecast_rows(docs, preset, campaign)
@@ -151,6 +169,22 @@ def _parts(d: dict, model: dict) -> str:
 
 
 def forecasts_section(processed: Path, campaigns: list[str], rep: Path) -> str:
+    """The report's forecasts section: a :func:`forecast_table` per campaign and preset, with the files.
+
+    Parameters
+    ----------
+    processed : Path
+        The processed root.
+    campaigns : list of str
+        The campaigns to show.
+    rep : Path
+        The report's folder.
+
+    Returns
+    -------
+    str
+        The section's HTML.
+    """
     body = []
     for c in campaigns:
         found = read_forecasts(processed, c)
@@ -192,6 +226,24 @@ def plot_series(series, title: str) -> str:
 
 
 def timeseries_section(processed: Path, campaigns: list[str], rep: Path) -> str:
+    """The report's time-series section: :func:`plot_series` of the first forecasts of each campaign.
+
+    At most ``MAX_SERIES_PLOTS`` per campaign; a damaged ``series.parquet`` is named, not plotted.
+
+    Parameters
+    ----------
+    processed : Path
+        The processed root.
+    campaigns : list of str
+        The campaigns to show.
+    rep : Path
+        The report's folder.
+
+    Returns
+    -------
+    str
+        The section's HTML.
+    """
     body = []
     for c in campaigns:
         for folder, d in read_forecasts(processed, c)[:MAX_SERIES_PLOTS]:

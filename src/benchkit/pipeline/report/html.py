@@ -66,4 +66,20 @@ def files(report_dir: Path, targets: list[Path]) -> str:
 
 
 def section(sid: str, title: str, body: list[str]) -> str:
+    """A report section: ``<section id=sid>`` with its title as ``<h2>`` and the body.
+
+    Parameters
+    ----------
+    sid : str
+        The section's id (the contents' link target).
+    title : str
+        Its heading, escaped here.
+    body : list of str
+        Its HTML parts, joined as they are.
+
+    Returns
+    -------
+    str
+        The section's HTML.
+    """
     return f'<section id="{sid}"><h2>{esc(title)}</h2>{"".join(body)}</section>'
