@@ -14,13 +14,7 @@ from benchkit.io.errors import InputError
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``diagnose`` command to the root ``app``.
-
-    Parameters
-    ----------
-    app : typer.Typer
-        The ``benchkit`` command line (``benchkit.cli.app``).
-    """
+    """Add the ``diagnose`` command to the root ``app`` (a ``typer.Typer``, ``benchkit.cli.app``)."""
     app.command("diagnose")(diagnose_cmd)
 
 

@@ -49,13 +49,7 @@ class CalibrationCycle(StrEnum):
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``fleet`` command to the root ``app``.
-
-    Parameters
-    ----------
-    app : typer.Typer
-        The ``benchkit`` command line (``benchkit.cli.app``).
-    """
+    """Add the ``fleet`` command to the root ``app`` (a ``typer.Typer``, ``benchkit.cli.app``)."""
     app.command("fleet")(reporting_write_failures(_folder)(fleet_cmd))
 
 

@@ -15,13 +15,7 @@ OK, FAILED, LOCKED = 0, 1, 3
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``pipeline`` command to the root ``app``.
-
-    Parameters
-    ----------
-    app : typer.Typer
-        The ``benchkit`` command line (``benchkit.cli.app``).
-    """
+    """Add the ``pipeline`` command to the root ``app`` (a ``typer.Typer``, ``benchkit.cli.app``)."""
     app.command("pipeline")(pipeline_cmd)
 
 

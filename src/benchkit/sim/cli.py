@@ -24,13 +24,7 @@ class DriverMode(StrEnum):
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``forecast``, ``compare`` and ``variogram`` commands to the root ``app``.
-
-    Parameters
-    ----------
-    app : typer.Typer
-        The ``benchkit`` command line (``benchkit.cli.app``).
-    """
+    """Add the ``forecast``, ``compare`` and ``variogram`` commands to the root ``app`` (a ``typer.Typer``, ``benchkit.cli.app``)."""
     app.command("forecast")(forecast_cmd)
     app.command("compare")(compare_cmd)
     app.command("variogram")(variogram_cmd)

@@ -42,46 +42,17 @@ def _rig_values(columns: dict[str, np.ndarray]) -> list[tuple[str, str, np.ndarr
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write a run log ``columns`` to ``path`` as a CSV with the contract's channel names and units.
-
-    Parameters
-    ----------
-    path : Path
-        The file to write (replaced).
-    columns : dict of str to numpy.ndarray
-        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
-        ``input_torque_nm`` [N·m], ...), one value per sample.
-    """
+    """Write a run log (:attr:`RigFormat.write`) as CSV with the contract's channel names and units."""
     pacsv.write_csv(pa.table(columns), path)
 
 
 def write_parquet(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write a run log ``columns`` to ``path`` as Parquet: contract names and units, page checksums on.
-
-    Parameters
-    ----------
-    path : Path
-        The file to write (replaced).
-    columns : dict of str to numpy.ndarray
-        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
-        ``input_torque_nm`` [N·m], ...), one value per sample.
-    """
+    """Write a run log (:attr:`RigFormat.write`) as Parquet, contract names and units, page checksums on."""
     pq.write_table(pa.table(columns), path, write_page_checksum=True)
 
 
 def write_mf4(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write a run log ``columns`` to ``path`` as ASAM MDF4: one channel group, rig names and units.
-
-    The rig's channel names and units are :data:`RIG_CHANNELS`; the file states them itself.
-
-    Parameters
-    ----------
-    path : Path
-        The file to write (replaced).
-    columns : dict of str to numpy.ndarray
-        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
-        ``input_torque_nm`` [N·m], ...), one value per sample.
-    """
+    """Write a run log (:attr:`RigFormat.write`) as ASAM MDF4: one channel group, :data:`RIG_CHANNELS`."""
     from asammdf import MDF, Signal
 
     t = columns["time_s"]
@@ -94,18 +65,7 @@ def write_mf4(path: Path, columns: dict[str, np.ndarray]) -> None:
 
 
 def write_tdms(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write a run log ``columns`` to ``path`` as NI TDMS: group :data:`TDMS_GROUP`, waveform timing.
-
-    The rig's channel names and units are :data:`RIG_CHANNELS`; the file states them itself.
-
-    Parameters
-    ----------
-    path : Path
-        The file to write (replaced).
-    columns : dict of str to numpy.ndarray
-        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
-        ``input_torque_nm`` [N·m], ...), one value per sample.
-    """
+    """Write a run log (:attr:`RigFormat.write`) as NI TDMS: group :data:`TDMS_GROUP`, waveform timing."""
     from nptdms import ChannelObject, GroupObject, TdmsWriter
 
     t = columns["time_s"]
@@ -130,16 +90,7 @@ def _semicolon_decimal_comma(columns: dict[str, np.ndarray], names: dict[str, st
 
 
 def write_csv_eu(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write a run log ``columns`` to ``path`` as a UTF-8 CSV with ``;`` and decimal commas, rig names.
-
-    Parameters
-    ----------
-    path : Path
-        The file to write (replaced).
-    columns : dict of str to numpy.ndarray
-        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
-        ``input_torque_nm`` [N·m], ...), one value per sample.
-    """
+    """Write a run log (:attr:`RigFormat.write`) as UTF-8 CSV with ``;``, decimal commas, rig names."""
     path.write_bytes(_semicolon_decimal_comma(columns).encode("utf-8"))
 
 
@@ -150,24 +101,27 @@ EXCEL_ENCODING = "cp1252"
 
 
 def write_csv_excel(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write a run log ``columns`` to ``path`` as Excel saves "CSV" on a German Windows.
-
-    Windows-1252 text, ``;``-separated, decimal commas, the rig's header with :data:`EXCEL_NAMES`.
-
-    Parameters
-    ----------
-    path : Path
-        The file to write (replaced).
-    columns : dict of str to numpy.ndarray
-        The log's channels under their contract names (``time_s`` [s], ``input_speed_rpm`` [r/min],
-        ``input_torque_nm`` [N·m], ...), one value per sample.
-    """
+    """Write a run log (:attr:`RigFormat.write`) as Excel's German CSV: cp1252, ``;``, :data:`EXCEL_NAMES`."""
     path.write_bytes(_semicolon_decimal_comma(columns, EXCEL_NAMES).encode(EXCEL_ENCODING))
 
 
 @dataclass(frozen=True)
 class RigFormat:
-    """A format the virtual rig writes: extension, writer and what campaign.json says about it."""
+    """A format the virtual rig writes: extension, writer and what campaign.json says about it.
+
+    Attributes
+    ----------
+    extension : str
+        The log files' extension, without the dot.
+    write : callable
+        ``write(path, columns)``: writes the run log ``columns`` (a dict of the contract's channel
+        names, ``time_s`` [s], ``input_speed_rpm`` [r/min], ``input_torque_nm`` [N·m], ..., to
+        arrays of one value per sample) to the file ``path``, replacing it.
+    channel_map : dict or None
+        The ``channel_map`` campaign.json needs for the rig's channel names (None: the contract's).
+    csv : dict or None
+        The ``csv`` dialect campaign.json states (None: the contract's).
+    """
 
     extension: str
     write: Callable[[Path, dict[str, np.ndarray]], None]

@@ -7,6 +7,12 @@ and calibrated columns beside the paper's drum values), ``timeseries`` (each for
 engine speed, ratio and fuel rate over time), ``diagnosis`` (each drum folder, virtual ones named
 so) and ``sweeps``. Each section links, by relative paths, to the files it was made from; the
 report reads files only and runs no simulation.
+
+A section is made by a function of this package's modules (``campaigns_section``,
+``forecasts_section``, ...) that returns its HTML from the processed root ``processed`` [Path],
+the report's folder ``rep`` [Path] (every file link is relative to it) and either the campaigns
+shown ``campaigns`` [list of str] or the last pipeline run's summary ``run`` [dict]
+(``pipeline/last.json``; empty when there is none).
 """
 
 from __future__ import annotations

@@ -18,22 +18,8 @@ def campaign_names(processed: Path) -> list[str]:
 
 
 def campaigns_section(processed: Path, campaigns: list[str], rep: Path) -> str:
-    """The report's campaigns section: each campaign's reduction summary, its excluded runs and its files.
-
-    Parameters
-    ----------
-    processed : Path
-        The processed root holding ``<campaign>/reduction.json``.
-    campaigns : list of str
-        The campaigns to show.
-    rep : Path
-        The report's folder (file links are relative to it).
-
-    Returns
-    -------
-    str
-        The section's HTML.
-    """
+    """The ``campaigns`` section: each campaign's reduction summary, its excluded runs and its files
+    (arguments: ``benchkit.pipeline.report``)."""
     body = []
     for c in campaigns:
         red = json.loads((processed / c / "reduction.json").read_text())

@@ -58,23 +58,9 @@ def _folder(f: Path, d: dict, rep: Path, stale: bool) -> list[str]:
 
 
 def diagnosis_section(processed: Path, rep: Path, run: dict) -> str:
-    """The report's diagnosis section: every diagnosed drum folder under ``<processed>/diagnosis``.
-
-    Parameters
-    ----------
-    processed : Path
-        The processed root.
-    rep : Path
-        The report's folder (file links are relative to it).
-    run : dict
-        The last pipeline run's summary; where it diagnosed or skipped (as current) any folder,
-        a folder among neither is marked as left from an earlier run.
-
-    Returns
-    -------
-    str
-        The section's HTML.
-    """
+    """The ``diagnosis`` section: every drum folder diagnosed under ``<processed>/diagnosis``
+    (arguments: ``benchkit.pipeline.report``); where the last run diagnosed or skipped (as
+    current) any folder, a folder among neither is marked as left from an earlier run."""
     root = processed / "diagnosis"
     found = sorted(root.glob("*/diagnosis.json")) if root.is_dir() else []
     body = (

@@ -169,22 +169,8 @@ def _parts(d: dict, model: dict) -> str:
 
 
 def forecasts_section(processed: Path, campaigns: list[str], rep: Path) -> str:
-    """The report's forecasts section: a :func:`forecast_table` per campaign and preset, with the files.
-
-    Parameters
-    ----------
-    processed : Path
-        The processed root.
-    campaigns : list of str
-        The campaigns to show.
-    rep : Path
-        The report's folder.
-
-    Returns
-    -------
-    str
-        The section's HTML.
-    """
+    """The ``forecasts`` section: a :func:`forecast_table` per campaign and preset, with the files
+    (arguments: ``benchkit.pipeline.report``)."""
     body = []
     for c in campaigns:
         found = read_forecasts(processed, c)
@@ -226,24 +212,9 @@ def plot_series(series, title: str) -> str:
 
 
 def timeseries_section(processed: Path, campaigns: list[str], rep: Path) -> str:
-    """The report's time-series section: :func:`plot_series` of the first forecasts of each campaign.
-
-    At most ``MAX_SERIES_PLOTS`` per campaign; a damaged ``series.parquet`` is named, not plotted.
-
-    Parameters
-    ----------
-    processed : Path
-        The processed root.
-    campaigns : list of str
-        The campaigns to show.
-    rep : Path
-        The report's folder.
-
-    Returns
-    -------
-    str
-        The section's HTML.
-    """
+    """The ``timeseries`` section: :func:`plot_series` of at most ``MAX_SERIES_PLOTS`` forecasts per
+    campaign (arguments: ``benchkit.pipeline.report``); a damaged ``series.parquet`` is named,
+    not plotted."""
     body = []
     for c in campaigns:
         for folder, d in read_forecasts(processed, c)[:MAX_SERIES_PLOTS]:

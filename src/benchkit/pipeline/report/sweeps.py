@@ -57,22 +57,8 @@ def _best_table(m: dict, swept: list[str]) -> str:
 
 
 def sweeps_section(processed: Path, rep: Path, run: dict) -> str:
-    """The report's sweeps section: every sweep under ``<processed>/sweeps``, whether the last run ran it.
-
-    Parameters
-    ----------
-    processed : Path
-        The processed root.
-    rep : Path
-        The report's folder.
-    run : dict
-        The last pipeline run's summary (``sweeps_run``, ``sweeps_skipped``).
-
-    Returns
-    -------
-    str
-        The section's HTML.
-    """
+    """The ``sweeps`` section: every sweep under ``<processed>/sweeps``, and whether the last run
+    ran it (arguments: ``benchkit.pipeline.report``)."""
     root = processed / "sweeps"
     found = sorted(root.glob("*/sweep.json")) if root.is_dir() else []
     ran = {s["sweep"] for s in run.get("sweeps_run", [])}
