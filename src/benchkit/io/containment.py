@@ -39,6 +39,10 @@ def resolve_inside(folder: str | Path, name: str, what: str, root: str | Path | 
     InputError
         naming the listing and the name, never the file's content.
     """
+    if root is not None and _plain_name(name):  # the common case, without building a path per check
+        parts = name.split("/")
+        if ".." not in parts and _plain_inside(root, parts):
+            return Path(folder, name)
     folder = Path(folder)
     if PurePosixPath(name).is_absolute() or PureWindowsPath(name).is_absolute() or PureWindowsPath(name).drive:
         raise InputError(
@@ -64,7 +68,13 @@ def resolve_inside(folder: str | Path, name: str, what: str, root: str | Path | 
     return path
 
 
-def _plain_inside(root: Path, parts: list[str]) -> bool:
+def _plain_name(name: str) -> bool:
+    """True for a name that is relative on every system and has no drive: it neither starts with
+    a separator nor holds a backslash or a colon (then the checks by path parsing can be skipped)."""
+    return bool(name) and name[0] != "/" and "\\" not in name and ":" not in name
+
+
+def _plain_inside(root: str | Path, parts: list[str]) -> bool:
     """True when every component of the name exists under ``root`` and none is a symlink: then
     ``root / name`` is its real path, inside ``root`` (two ``lstat`` calls for ``runs/x.csv``, not
     one per component of the whole path). False: decide by resolving the whole path."""

@@ -21,6 +21,7 @@ import pyarrow as pa
 from benchkit.io.channel_map import DEFAULT_SOURCE, LogSource
 from benchkit.io.errors import InputError
 from benchkit.io.formats import choose_format
+from benchkit.io.formats import csv_dialect
 from benchkit.io.formats.csv_dialect import NOTES_KEY
 from benchkit.io.log_mapping import contract_table
 
@@ -49,6 +50,8 @@ class RunLog:
     n_samples: int
     duration_s: float
     flags: list[str] = field(default_factory=list)
+    #: the channels as the columns of one array, in :data:`CHANNELS_BY_KIND` order (None: not kept)
+    matrix: np.ndarray | None = None
 
 
 def read_table(
@@ -73,18 +76,27 @@ def read_table(
         A missing, unreadable, truncated or corrupt file, a missing mapped channel and a unit
         that is unknown or does not fit.
     """
+    data, digest = _file_bytes(path)
+    return _table(path, data, source or DEFAULT_SOURCE, kind, sample_rate_hz), digest
+
+
+def _file_bytes(path: Path) -> tuple[bytes, str]:
+    """The bytes of a run log and their SHA-256; :class:`InputError` where it cannot be read."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
         raise InputError(path, "file not found (it is listed in runs.csv)") from None
     except OSError as exc:
         raise InputError(path, f"cannot read the file: {exc.strerror}") from None
-    digest = hashlib.sha256(data).hexdigest()
-    source = source or DEFAULT_SOURCE
+    return data, hashlib.sha256(data).hexdigest()
+
+
+def _table(path: Path, data: bytes, source: LogSource, kind: str | None, sample_rate_hz: float | None) -> pa.Table:
+    """The Arrow table of a run log's bytes, its channels under the contract's names and units."""
     fmt = choose_format(path, data)
     raw = fmt.read(path, data, source)
     if isinstance(raw, pa.Table) and not source.mapped:
-        return raw, digest
+        return raw
     if kind is None and not isinstance(raw, pa.Table):
         raise InputError(
             path, f"{fmt.name} logs are read for bench runs (benchkit reduce) only; give this log as CSV or Parquet"
@@ -94,7 +106,7 @@ def read_table(
     table = contract_table(path, raw, source, needed, sample_rate_hz, SAMPLE_RATE_TOLERANCE)
     if notes:
         table = table.replace_schema_metadata({NOTES_KEY: ",".join(notes).encode()})
-    return table, digest
+    return table
 
 
 def table_notes(table: pa.Table) -> list[str]:
@@ -119,9 +131,10 @@ def missing_channel_problem(name: str, columns: list[str]) -> str:
     return f"required channel '{name}' is missing; found {columns}"
 
 
-def require_columns(path: Path, table: pa.Table, required) -> list[str]:
-    """The table's stripped column names; :class:`InputError` naming the first required one missing."""
-    columns = [str(c).strip() for c in table.column_names]
+def require_columns(path: Path, table: pa.Table | list[str], required) -> list[str]:
+    """The table's (or the names') stripped column names; :class:`InputError` naming the first
+    required one missing."""
+    columns = [str(c).strip() for c in (table if isinstance(table, list) else table.column_names)]
     for name in required:
         if name not in columns:
             raise InputError(path, missing_channel_problem(name, columns), channel=name)
@@ -152,33 +165,79 @@ def numeric_channels(
     return data
 
 
+def numeric_matrix(path: Path, table: pa.Table, columns: list[str], names) -> np.ndarray:
+    """The named columns as one float64 array, a column each in the order of ``names`` (an
+    all-empty column: NaN); :class:`InputError` naming the first non-numeric value's row and channel."""
+    idx = {c: i for i, c in enumerate(columns)}
+    out = np.empty((table.num_rows, len(names)))
+    for j, name in enumerate(names):
+        col = table.column(idx[name])
+        if pa.types.is_floating(col.type) or pa.types.is_integer(col.type):
+            out[:, j] = col.to_numpy(zero_copy_only=False)
+        elif pa.types.is_null(col.type):
+            out[:, j] = np.nan
+        else:
+            row, bad = first_non_numeric(col)
+            raise InputError(path, f"non-numeric value '{bad}' (expected a number)", row=row, channel=name)
+    return out
+
+
 def validate_table(path: Path, table: pa.Table, kind: str, sample_rate_hz: float, duration_s: float) -> RunLog:
-    """Check one run's table against the contract and return its channels."""
+    """Check one run's table against the contract and return its channels.
+
+    Parameters
+    ----------
+    path : Path
+        The run's file, for messages.
+    table : pyarrow.Table
+        The run as :func:`read_table` returns it.
+    kind : str
+        ``cvt``, ``input_equipment`` or ``output_equipment`` (:data:`CHANNELS_BY_KIND`).
+    sample_rate_hz : float
+        The campaign's logging rate [Hz].
+    duration_s : float
+        The campaign's nominal run length [s].
+
+    Raises
+    ------
+    InputError
+        A missing or non-numeric channel, too many NaN samples, time not increasing, a sample
+        rate other than the campaign's, a truncated run.
+    """
     needed = CHANNELS_BY_KIND[kind]
     columns = require_columns(path, table, needed)
-    n = table.num_rows
+    _enough_samples(path, table.num_rows, sample_rate_hz, duration_s)
+    x = numeric_matrix(path, table, columns, needed)
+    return _checked(path, x, table_notes(table), kind, sample_rate_hz, duration_s)
+
+
+def validate_matrix(
+    path: Path, names: list[str], values: np.ndarray, kind: str, sample_rate_hz: float, duration_s: float
+) -> RunLog:
+    """:func:`validate_table` of a run given as its column ``names`` and a float64 array of
+    ``values``, a column per name (:func:`~benchkit.io.formats.csv_dialect.plain_numeric`)."""
+    needed = CHANNELS_BY_KIND[kind]
+    columns = require_columns(path, names, needed)
+    _enough_samples(path, len(values), sample_rate_hz, duration_s)
+    idx = {c: i for i, c in enumerate(columns)}  # a repeated name: its last column, as in numeric_matrix
+    return _checked(path, values[:, [idx[c] for c in needed]], [], kind, sample_rate_hz, duration_s)
+
+
+def _enough_samples(path: Path, n: int, sample_rate_hz: float, duration_s: float) -> None:
     if n < 2:
         raise InputError(path, f"only {n} samples; expected about {duration_s * sample_rate_hz:.0f}")
-    data = numeric_channels(path, table, columns, needed)
-    flags: list[str] = table_notes(table)
-    nan = np.zeros(n, dtype=bool)
-    for arr in data.values():
-        nan |= ~np.isfinite(arr)
-    if nan.any():
-        share = nan.mean()
-        gap = longest_run(nan)
-        first = int(np.argmax(nan)) + 1
-        if share > MAX_NAN_FRACTION or gap > MAX_NAN_GAP_SAMPLES or nan[0]:
-            names = [k for k, a in data.items() if not np.isfinite(a).all()]
-            raise InputError(
-                path,
-                f"{int(nan.sum())} NaN samples ({share:.1%}), longest gap {gap} samples, first at "
-                f"data row {first}, in {names}: more than the {MAX_NAN_GAP_SAMPLES}-sample gaps "
-                f"and {MAX_NAN_FRACTION:.0%} that are bridged",
-            )
-        flags.append(f"nan_gap:{int(nan.sum())}")
-        data = {k: a[~nan] for k, a in data.items()}
-    t = data["time_s"]
+
+
+def _checked(path: Path, x: np.ndarray, flags: list[str], kind: str, sample_rate_hz: float, duration_s: float) -> RunLog:
+    """The contract's checks of a run's channels ``x`` (a column per channel of ``kind``):
+    NaN gaps, monotonic time, sample rate, duration."""
+    needed = CHANNELS_BY_KIND[kind]
+    n = len(x)
+    finite = np.isfinite(x)
+    if not finite.all():
+        x = _bridge_nan_gaps(path, x, finite, needed)
+        flags.append(f"nan_gap:{n - len(x)}")
+    t = x[:, 0]
     dt = np.diff(t)
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0)) + 2
@@ -199,7 +258,58 @@ def validate_table(path: Path, table: pa.Table, kind: str, sample_rate_hz: float
             path,
             f"truncated: {duration:.2f} s logged ({n} samples), expected {duration_s:g} s at {sample_rate_hz:g} Hz",
         )
-    return RunLog(path=path, channels=data, n_samples=n, duration_s=duration, flags=flags)
+    channels = {name: x[:, j] for j, name in enumerate(needed)}
+    return RunLog(path=path, channels=channels, n_samples=n, duration_s=duration, flags=flags, matrix=x)
+
+
+def _bridge_nan_gaps(path: Path, x: np.ndarray, finite: np.ndarray, names) -> np.ndarray:
+    """``x`` without its NaN samples (rows) where the gaps are short and few, else :class:`InputError`."""
+    nan = ~finite.all(axis=1)
+    share = nan.mean()
+    gap = longest_run(nan)
+    first = int(np.argmax(nan)) + 1
+    if share > MAX_NAN_FRACTION or gap > MAX_NAN_GAP_SAMPLES or nan[0]:
+        bad = [name for j, name in enumerate(names) if not finite[:, j].all()]
+        raise InputError(
+            path,
+            f"{int(nan.sum())} NaN samples ({share:.1%}), longest gap {gap} samples, first at "
+            f"data row {first}, in {bad}: more than the {MAX_NAN_GAP_SAMPLES}-sample gaps "
+            f"and {MAX_NAN_FRACTION:.0%} that are bridged",
+        )
+    return x[~nan]
+
+
+def read_run(
+    path: Path, source: LogSource | None, kind: str, sample_rate_hz: float, duration_s: float
+) -> tuple[RunLog, str]:
+    """Read and validate one run log once: its :class:`RunLog` and the SHA-256 of its bytes.
+
+    A plain numeric CSV file (:func:`~benchkit.io.formats.csv_dialect.plain_numeric`) of a
+    campaign without a channel map is parsed straight into an array; every other file goes
+    through :func:`read_table` and :func:`validate_table`. Both give the same channels and the
+    same errors.
+
+    Parameters
+    ----------
+    path : Path
+        The run's file.
+    source : LogSource or None
+        The campaign's channel map and CSV dialect (None: contract names, dialect detected).
+    kind : str
+        ``cvt``, ``input_equipment`` or ``output_equipment``.
+    sample_rate_hz : float
+        The campaign's logging rate [Hz].
+    duration_s : float
+        The campaign's nominal run length [s].
+    """
+    data, digest = _file_bytes(path)
+    source = source or DEFAULT_SOURCE
+    if not source.mapped and choose_format(path, data) is csv_dialect.FORMAT:
+        plain = csv_dialect.plain_numeric(data, source.csv)
+        if plain is not None:
+            return validate_matrix(path, *plain, kind, sample_rate_hz, duration_s), digest
+    table = _table(path, data, source, kind, sample_rate_hz)
+    return validate_table(path, table, kind, sample_rate_hz, duration_s), digest
 
 
 def read_run_log(
@@ -221,8 +331,7 @@ def read_run_log(
         The campaign's channel map and CSV dialect (default: contract names)
     """
     path = Path(path)
-    table = read_table(path, source, kind, sample_rate_hz)[0]
-    return validate_table(path, table, kind, sample_rate_hz, duration_s)
+    return read_run(path, source, kind, sample_rate_hz, duration_s)[0]
 
 
 def longest_run(mask: np.ndarray) -> int:

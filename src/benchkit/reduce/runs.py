@@ -10,11 +10,13 @@ import numpy as np
 from benchkit.io.channel_map import LogSource
 from benchkit.io.containment import resolve_inside
 from benchkit.io.errors import InputError
-from benchkit.io.run_log import CHANNELS_BY_KIND, read_table, validate_table
+from benchkit.io.run_log import CHANNELS_BY_KIND, RunLog, read_run
 from benchkit.reduce.steady import SteadyRule, steadiness_problem, window_start
 
 #: channels whose steadiness decides the window, per kind of run
 STEADY_CHANNELS = {k: [c for c in v if c not in ("time_s", "oil_temp_c")] for k, v in CHANNELS_BY_KIND.items()}
+#: their columns in a run's :attr:`~benchkit.io.run_log.RunLog.matrix`
+STEADY_COLUMNS = {k: [v.index(c) for c in STEADY_CHANNELS[k]] for k, v in CHANNELS_BY_KIND.items()}
 
 
 @dataclass(frozen=True)
@@ -65,10 +67,9 @@ def summarise_run(job: RunJob) -> tuple:
     row: dict = {"file": job.file, "status": "used", "reason": "", "flags": "", "sha256": ""}
     try:
         path = resolve_inside(job.folder, job.file, "runs.csv", job.real_folder or None)  # before a byte is read
-        table, row["sha256"] = read_table(path, job.source, job.kind, job.sample_rate_hz)
-        log = validate_table(path, table, job.kind, job.sample_rate_hz, job.duration_s)
-        _check_magnitudes(path, log.channels, dict(job.limits))
-        row.update(_window_stats(log.channels, job, log.flags))
+        log, row["sha256"] = read_run(path, job.source, job.kind, job.sample_rate_hz, job.duration_s)
+        _check_magnitudes(path, log, job.kind, job.limits)
+        row.update(_window_stats(log, job))
         row["n_samples"] = log.n_samples
         row["duration_s"] = log.duration_s
     except InputError as exc:
@@ -82,9 +83,17 @@ def summarise_run(job: RunJob) -> tuple:
     return tuple(row.get(k, np.nan) for k in SUMMARY_FIELDS)
 
 
-def _check_magnitudes(path: Path, ch: dict[str, np.ndarray], limits: dict[str, float]) -> None:
-    """Every sample within its channel's plausible magnitude, before anything is averaged."""
-    for name, limit in limits.items():
+def _check_magnitudes(path: Path, log: RunLog, kind: str, limits: tuple[tuple[str, float], ...]) -> None:
+    """Every sample within its channel's plausible magnitude, before anything is averaged
+    (``limits``: (channel, largest plausible |sample|) pairs; the first channel beyond is named)."""
+    if not limits:
+        return
+    columns = CHANNELS_BY_KIND[kind]
+    bound = np.array([dict(limits).get(c, np.inf) for c in columns])
+    if (np.abs(log.matrix) <= bound).all():
+        return
+    ch = log.channels
+    for name, limit in limits:
         if name not in ch:
             continue
         a = ch[name]
@@ -100,12 +109,13 @@ def _check_magnitudes(path: Path, ch: dict[str, np.ndarray], limits: dict[str, f
             )
 
 
-def _window_stats(ch: dict[str, np.ndarray], job: RunJob, flags: list[str]) -> dict:
+def _window_stats(log: RunLog, job: RunJob) -> dict:
+    ch, flags = log.channels, log.flags
     path = Path(job.folder) / job.file
     rule = job.rule
     t = ch["time_s"]
     names = STEADY_CHANNELS[job.kind]
-    x = np.column_stack([ch[c] for c in names])
+    x = np.ascontiguousarray(log.matrix[:, STEADY_COLUMNS[job.kind]])  # by row: the sums' order is fixed
     start = window_start(x, rule, job.sample_rate_hz)
     settle_s = float(t[start] - t[0]) if start < len(t) else float(t[-1] - t[0])
     window_s = float(t[-1] - t[start]) + 1.0 / job.sample_rate_hz if start < len(t) else 0.0

@@ -10,9 +10,14 @@ header lacks, a decimal mark the numbers do not use) is an error naming the file
 
 from __future__ import annotations
 
+import codecs
+import csv as csv_module
+import io
 import re
+import warnings
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
@@ -122,6 +127,56 @@ def _parse(buf, delimiter: str, mark: str) -> pa.Table:
         parse_options=pacsv.ParseOptions(delimiter=delimiter, newlines_in_values=False),
         convert_options=pacsv.ConvertOptions(decimal_point=mark),
     )
+
+
+#: the bytes a plain numeric CSV body may hold: digits, signs, decimal points, exponents, commas
+#: and line ends (no quotes, no spaces, no empty-field words such as ``NaN``)
+_PLAIN_BODY = b"0123456789.,-+eE\r\n"
+#: encodings under which an ASCII file reads as its bytes
+_ASCII_READS_AS_BYTES = ("auto", "utf-8", "ascii")
+
+
+def plain_numeric(data: bytes, csv) -> tuple[list[str], np.ndarray] | None:
+    """The column names and values of a plain numeric CSV file, or None where it is not one.
+
+    Plain: ASCII, comma-separated by the rule of :func:`detect_delimiter` and as ``csv`` (a
+    CsvDialect) allows, every value a decimal number with ``.`` (what a rig writes). Such a file
+    is parsed by numpy's C reader, 2-3 x faster than pyarrow's on a run of a few thousand values,
+    and gives exactly the values :func:`read_csv` does; every other file (quotes, empty fields,
+    words, another dialect, a ragged row, a negative zero that pyarrow would read as an integer
+    0) returns None and is read by :func:`read_csv`, which names what is wrong with it.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's bytes.
+    csv : CsvDialect
+        The campaign's CSV dialect (``campaign.json`` ``csv``).
+
+    Returns
+    -------
+    tuple of (list of str, numpy.ndarray) or None
+        The header's names and a float64 array, a column per name; None: not plain.
+    """
+    if csv.delimiter not in ("auto", ",") or csv.decimal_mark == "," or not data.isascii():
+        return None
+    if csv.encoding != "auto" and codecs.lookup(csv.encoding).name not in _ASCII_READS_AS_BYTES:
+        return None
+    nl = data.find(b"\n")
+    body = data[nl + 1 :]
+    header = data[:nl].decode("ascii").rstrip("\r")
+    if nl < 0 or detect_delimiter(header) != "," or not body.strip() or body.translate(None, _PLAIN_BODY):
+        return None
+    names = next(csv_module.reader([header]))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            x = np.loadtxt(io.BytesIO(body), delimiter=",", comments=None, ndmin=2, dtype=np.float64)
+    except (ValueError, Warning):
+        return None
+    if x.shape[1] != len(names) or ((x == 0) & np.signbit(x)).any():
+        return None
+    return names, x
 
 
 FORMAT = LogFormat("CSV", (".csv", ".txt"), None, read_csv)
