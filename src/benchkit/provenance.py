@@ -52,27 +52,56 @@ def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def raw_tree_sha256(folder: str | Path) -> str:
-    """sha256 over the sorted relative paths and contents of every file under ``folder``
-    (hidden files and folders, whose names start with ``.``, are left out)."""
-    folder = Path(folder)
-    h = hashlib.sha256()
-    for p in sorted(q for q in folder.rglob("*") if q.is_file()):
-        rel = p.relative_to(folder).as_posix()
-        if any(part.startswith(".") for part in rel.split("/")):
-            continue
-        h.update(rel.encode("utf-8") + b"\0")
+def tree_files(folder: str | Path) -> list[str]:
+    """The files under ``folder`` as relative POSIX paths, in the order of their path components:
+    regular files and links to files; folders behind links are not entered; hidden files and
+    folders (names starting with ``.``) are left out."""
+    out: list[tuple[str, ...]] = []
+
+    def walk(path: str, parts: tuple[str, ...]) -> None:
         try:
-            h.update(hashlib.sha256(p.read_bytes()).digest())
+            entries = list(os.scandir(path))
+        except OSError:
+            return
+        for e in entries:
+            if e.name.startswith("."):
+                continue
+            if e.is_dir(follow_symlinks=False):
+                walk(e.path, (*parts, e.name))
+            elif e.is_file():
+                out.append((*parts, e.name))
+
+    walk(str(folder), ())
+    return ["/".join(t) for t in sorted(out)]
+
+
+def raw_tree_sha256(folder: str | Path, known: dict[str, str] | None = None) -> str:
+    """sha256 over the sorted relative paths and contents of every file under ``folder``
+    (:func:`tree_files`).
+
+    ``known``: the sha256 (hex) of files already read, by relative path (a reduction hashes each
+    run file as it reads it): those are not read again, and the digest describes the bytes read.
+    """
+    folder = Path(folder)
+    known = known or {}
+    h = hashlib.sha256()
+    for rel in tree_files(folder):
+        h.update(rel.encode("utf-8") + b"\0")
+        if rel in known:
+            h.update(bytes.fromhex(known[rel]))
+            continue
+        try:
+            h.update(hashlib.sha256((folder / rel).read_bytes()).digest())
         except OSError:  # the stage that reads it reports it; here it only makes the key differ
             h.update(b"unreadable")
     return h.hexdigest()
 
 
-def reduction_record(folder: str | Path, settings: dict) -> dict:
+def reduction_record(folder: str | Path, settings: dict, known: dict[str, str] | None = None) -> dict:
     """The provenance of a reduction of the campaign ``folder``: its content (every file, see
-    :func:`raw_tree_sha256`), the reduction settings that enter results and the reducer's code."""
-    return record("reduce", {"raw_tree_sha256": raw_tree_sha256(folder)}, settings)
+    :func:`raw_tree_sha256`; ``known``: digests of the files as the reduction read them), the
+    reduction settings that enter results and the reducer's code."""
+    return record("reduce", {"raw_tree_sha256": raw_tree_sha256(folder, known)}, settings)
 
 
 def json_sha256(doc) -> str:

@@ -1,6 +1,6 @@
 """The plain-CSV fast path of the run-log reader against pyarrow's reading of the same bytes.
 
-``read_run`` parses a plain numeric CSV file with numpy's C reader and everything else with
+``run_from_bytes`` parses a plain numeric CSV file with numpy's C reader and everything else with
 pyarrow (``read_table`` + ``validate_table``). The reference here is pyarrow's path: for every
 file, hand-written variants and random corruptions of a real run alike, the fast path must give
 the same channels to the bit and the same error, or step aside.
@@ -17,7 +17,7 @@ import pytest
 from benchkit.io.channel_map import DEFAULT_SOURCE, CsvDialect, LogSource
 from benchkit.io.errors import InputError
 from benchkit.io.formats.csv_dialect import plain_numeric
-from benchkit.io.run_log import read_run, read_table, validate_table
+from benchkit.io.run_log import read_table, run_bytes, run_from_bytes, validate_table
 
 HEADER = "time_s,input_speed_rpm,input_torque_nm\n"
 
@@ -31,7 +31,7 @@ def _outcome(path: Path, fast: bool, source: LogSource = DEFAULT_SOURCE):
     """What a reader makes of the file: the channels and flags, or the error's reason and place."""
     try:
         if fast:
-            log = read_run(path, source, "input_equipment", 20.0, 2.0)[0]
+            log = run_from_bytes(path, run_bytes(path)[0], source, "input_equipment", 20.0, 2.0)
         else:
             log = validate_table(path, read_table(path, source, "input_equipment", 20.0)[0], "input_equipment", 20.0, 2.0)
     except InputError as exc:

@@ -244,7 +244,7 @@ def _checked(path: Path, x: np.ndarray, flags: list[str], kind: str, sample_rate
         raise InputError(
             path, f"time_s is not strictly increasing ({t[k - 2]:g} then {t[k - 1]:g} s)", row=k, channel="time_s"
         )
-    med = float(np.median(dt))
+    med = float(_median(dt))
     nominal = 1.0 / sample_rate_hz
     if abs(med - nominal) > SAMPLE_RATE_TOLERANCE * nominal:
         raise InputError(
@@ -260,6 +260,15 @@ def _checked(path: Path, x: np.ndarray, flags: list[str], kind: str, sample_rate
         )
     channels = {name: x[:, j] for j, name in enumerate(needed)}
     return RunLog(path=path, channels=channels, n_samples=n, duration_s=duration, flags=flags, matrix=x)
+
+
+def _median(a: np.ndarray) -> float:
+    """The median of a finite 1-D array (the value of ``numpy.median``, without its checks)."""
+    m = len(a) // 2
+    if len(a) % 2:
+        return float(np.partition(a, m)[m])
+    p = np.partition(a, (m - 1, m))
+    return float((p[m - 1] + p[m]) / 2.0)
 
 
 def _bridge_nan_gaps(path: Path, x: np.ndarray, finite: np.ndarray, names) -> np.ndarray:
@@ -279,20 +288,27 @@ def _bridge_nan_gaps(path: Path, x: np.ndarray, finite: np.ndarray, names) -> np
     return x[~nan]
 
 
-def read_run(
-    path: Path, source: LogSource | None, kind: str, sample_rate_hz: float, duration_s: float
-) -> tuple[RunLog, str]:
-    """Read and validate one run log once: its :class:`RunLog` and the SHA-256 of its bytes.
+def run_bytes(path: Path) -> tuple[bytes, str]:
+    """The bytes of a run log and their SHA-256 (hex); :class:`InputError` where it cannot be read."""
+    return _file_bytes(path)
+
+
+def run_from_bytes(
+    path: Path, data: bytes, source: LogSource | None, kind: str, sample_rate_hz: float, duration_s: float
+) -> RunLog:
+    """Read and validate one run log from its bytes (:func:`run_bytes`).
 
     A plain numeric CSV file (:func:`~benchkit.io.formats.csv_dialect.plain_numeric`) of a
     campaign without a channel map is parsed straight into an array; every other file goes
-    through :func:`read_table` and :func:`validate_table`. Both give the same channels and the
-    same errors.
+    through the format's reader (:func:`read_table`) and :func:`validate_table`. Both give the
+    same channels and the same errors.
 
     Parameters
     ----------
     path : Path
-        The run's file.
+        The run's file, for messages and its format's extension.
+    data : bytes
+        The file's bytes.
     source : LogSource or None
         The campaign's channel map and CSV dialect (None: contract names, dialect detected).
     kind : str
@@ -302,14 +318,13 @@ def read_run(
     duration_s : float
         The campaign's nominal run length [s].
     """
-    data, digest = _file_bytes(path)
     source = source or DEFAULT_SOURCE
     if not source.mapped and choose_format(path, data) is csv_dialect.FORMAT:
         plain = csv_dialect.plain_numeric(data, source.csv)
         if plain is not None:
-            return validate_matrix(path, *plain, kind, sample_rate_hz, duration_s), digest
+            return validate_matrix(path, *plain, kind, sample_rate_hz, duration_s)
     table = _table(path, data, source, kind, sample_rate_hz)
-    return validate_table(path, table, kind, sample_rate_hz, duration_s), digest
+    return validate_table(path, table, kind, sample_rate_hz, duration_s)
 
 
 def read_run_log(
@@ -331,7 +346,7 @@ def read_run_log(
         The campaign's channel map and CSV dialect (default: contract names)
     """
     path = Path(path)
-    return read_run(path, source, kind, sample_rate_hz, duration_s)[0]
+    return run_from_bytes(path, run_bytes(path)[0], source, kind, sample_rate_hz, duration_s)
 
 
 def longest_run(mask: np.ndarray) -> int:

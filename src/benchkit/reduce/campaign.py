@@ -154,7 +154,7 @@ def reduce_campaign(
 
 def _reduce_campaign(folder: Path, out_root: Path, settings: ReduceSettings, backend) -> CampaignResult:
     res = CampaignResult(campaign=folder.name, folder=str(folder))
-    prov = reduction_record(folder, settings.hashed())  # before reading: a later change makes it stale
+    seen = _digests(folder, ("campaign.json", "runs.csv"))  # before reading: a later change makes it stale
     try:
         c = open_campaign(folder)
         res.campaign = c.id
@@ -162,10 +162,12 @@ def _reduce_campaign(folder: Path, out_root: Path, settings: ReduceSettings, bac
         warning = unlisted_warning(folder, set(c.index.rows["file"]))
         res.warnings += [warning] if warning else []
         runs, refused = read_runs(c, settings.steady, settings.workers, settings.progress, backend)
+        seen.update(zip(runs["file"], runs["sha256"]))  # each run's bytes as they were read
         red = judge(c, runs, settings.outlier_k)
     except InputError as exc:
         res.error = str(exc)
         return res
+    prov = reduction_record(folder, settings.hashed(), {f: d for f, d in seen.items() if d})
     runs = runs_table(red.runs, red.cvt_all, refused, c.id)
     _summarise(res, c, runs, red)
     out_dir = out_root / c.out_name
@@ -176,6 +178,17 @@ def _reduce_campaign(folder: Path, out_root: Path, settings: ReduceSettings, bac
     res.error = write_outputs(out_dir, _header(c, settings, res, red, prov), res.to_dict(), red.points, runs)
     res.out_dir = None if res.error else str(out_dir)
     return res
+
+
+def _digests(folder: Path, names: tuple[str, ...]) -> dict[str, str]:
+    """The sha256 of the named files of ``folder`` that can be read, by name."""
+    out = {}
+    for name in names:
+        try:
+            out[name] = hashlib.sha256((folder / name).read_bytes()).hexdigest()
+        except OSError:
+            continue
+    return out
 
 
 def duplicate_ids(folders: list[Path]) -> dict[Path, str]:

@@ -20,6 +20,7 @@ from benchkit.io.containment import safe_output_name
 from benchkit.io.errors import InputError
 from benchkit.io.lifeline import worker_init
 from benchkit.io.run_index import RunIndex, read_run_index
+from benchkit.provenance import tree_files
 from benchkit.reduce.equipment_checks import stated_ranges
 from benchkit.reduce.physics import MIN_INCREMENTAL_EFFICIENCY
 from benchkit.reduce.plausibility import channel_limits
@@ -166,15 +167,9 @@ def refuse_duplicates(rows: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
 
 
 def unlisted_warning(folder: Path, listed: set[str]) -> str | None:
-    """A warning naming files under ``runs/`` that ``runs.csv`` does not list (they are not read)."""
-    runs_dir = folder / "runs"
-    if not (runs_dir.is_dir() and runs_dir.resolve().parent == folder.resolve()):
-        return None
-    unlisted = sorted(
-        str(p.relative_to(folder))
-        for p in runs_dir.rglob("*")
-        if p.is_file() and not p.name.startswith(".") and str(p.relative_to(folder)) not in listed
-    )
+    """A warning naming files under ``runs/`` that ``runs.csv`` does not list (they are not read;
+    hidden files and folders are not named)."""
+    unlisted = [f for f in tree_files(folder) if f.startswith("runs/") and f not in listed]
     if not unlisted:
         return None
     return (

@@ -10,8 +10,8 @@ import numpy as np
 from benchkit.io.channel_map import LogSource
 from benchkit.io.containment import resolve_inside
 from benchkit.io.errors import InputError
-from benchkit.io.run_log import CHANNELS_BY_KIND, RunLog, read_run
-from benchkit.reduce.steady import SteadyRule, steadiness_problem, window_start
+from benchkit.io.run_log import CHANNELS_BY_KIND, RunLog, run_bytes, run_from_bytes
+from benchkit.reduce.steady import SteadyRule, drift_test, steadiness_problem, window_start
 
 #: channels whose steadiness decides the window, per kind of run
 STEADY_CHANNELS = {k: [c for c in v if c not in ("time_s", "oil_temp_c")] for k, v in CHANNELS_BY_KIND.items()}
@@ -67,7 +67,8 @@ def summarise_run(job: RunJob) -> tuple:
     row: dict = {"file": job.file, "status": "used", "reason": "", "flags": "", "sha256": ""}
     try:
         path = resolve_inside(job.folder, job.file, "runs.csv", job.real_folder or None)  # before a byte is read
-        log, row["sha256"] = read_run(path, job.source, job.kind, job.sample_rate_hz, job.duration_s)
+        data, row["sha256"] = run_bytes(path)
+        log = run_from_bytes(path, data, job.source, job.kind, job.sample_rate_hz, job.duration_s)
         _check_magnitudes(path, log, job.kind, job.limits)
         row.update(_window_stats(log, job))
         row["n_samples"] = log.n_samples
@@ -128,10 +129,11 @@ def _window_stats(log: RunLog, job: RunJob) -> dict:
     if settle_s > rule.max_settle_s:
         flags = [*flags, "transient"]
     w = x[start:]
-    problem = steadiness_problem(names, w, rule, dict(job.scales))
+    test = drift_test(w, rule.drift_alpha)
+    problem = steadiness_problem(names, w, rule, dict(job.scales), test)
     if problem:
         raise InputError(path, f"not steady: {problem[1]}", channel=problem[0])
-    means = w.mean(axis=0)
+    means = test.mean
     out = {"settle_time_s": settle_s, "window_s": window_s}
     for c in ("input_speed_rpm", "input_torque_nm", "output_speed_rpm", "output_torque_nm"):
         out[c] = float(means[names.index(c)]) if c in names else np.nan

@@ -118,13 +118,14 @@ def window_start(x: np.ndarray, rule: SteadyRule, sample_rate_hz: float) -> int:
 @dataclass(frozen=True)
 class DriftTest:
     """Per channel: the drift over the window [channel unit], its standard error, the t statistic,
-    and the window's standard deviation (n - 1)."""
+    the window's standard deviation (n - 1) and its mean."""
 
     drift: np.ndarray
     se: np.ndarray
     t: np.ndarray
     critical: float
     sd: np.ndarray
+    mean: np.ndarray
 
 
 def drift_test(w: np.ndarray, alpha: float) -> DriftTest:
@@ -132,24 +133,25 @@ def drift_test(w: np.ndarray, alpha: float) -> DriftTest:
     (module docstring): the drift is the fitted change from the window's first to its last sample."""
     w = w.reshape(len(w), -1)
     n = len(w)
+    mean = np.add.reduce(w, axis=0) / n  # (numpy.mean's sum and division, without its dispatch)
     if n < 4:
         nan = np.full(w.shape[1], np.nan)
-        return DriftTest(nan, nan, nan, np.inf, nan)
+        return DriftTest(nan, nan, nan, np.inf, nan, mean)
     k = np.arange(n, dtype=float) - 0.5 * (n - 1)
     sxx = n * (n * n - 1) / 12.0  # sum of k² for k centred on the window's middle
-    wc = w - w.mean(axis=0)
+    wc = w - mean
     slope = (k @ wc) / sxx
-    resid = wc - np.outer(k, slope)
+    resid = wc - k[:, None] * slope
     ss = np.einsum("ij,ij->j", resid, resid)
     lag = np.einsum("ij,ij->j", resid[1:], resid[:-1])
     sd = np.sqrt((ss + slope * slope * sxx) / (n - 1))  # total sum of squares = residual + trend
     with np.errstate(invalid="ignore", divide="ignore"):
-        rho = np.clip(lag / ss, 0.0, MAX_RHO)
+        rho = np.minimum(np.maximum(lag / ss, 0.0), MAX_RHO)
         se_slope = np.sqrt(ss / (n - 2) / sxx * (1.0 + rho) / (1.0 - rho))
         t = np.abs(slope) / se_slope
     t = np.where(ss > 0, t, np.where(slope != 0, np.inf, 0.0))
     span = n - 1.0
-    return DriftTest(slope * span, se_slope * span, t, _critical(alpha, n - 2), sd)
+    return DriftTest(slope * span, se_slope * span, t, _critical(alpha, n - 2), sd, mean)
 
 
 @lru_cache(maxsize=256)
@@ -159,11 +161,16 @@ def _critical(alpha: float, dof: int) -> float:
 
 
 def steadiness_problem(
-    names: list[str], w: np.ndarray, rule: SteadyRule, scales: dict[str, ChannelScale] | None = None
+    names: list[str],
+    w: np.ndarray,
+    rule: SteadyRule,
+    scales: dict[str, ChannelScale] | None = None,
+    test: DriftTest | None = None,
 ) -> tuple[str, str] | None:
-    """(channel, why) for the first channel of window ``w`` (2-D, by column) that is not steady."""
+    """(channel, why) for the first channel of window ``w`` (2-D, by column) that is not steady
+    (``test``: its :func:`drift_test`, where already computed)."""
     scales = scales or {}
-    test = drift_test(w, rule.drift_alpha)
+    test = test if test is not None else drift_test(w, rule.drift_alpha)
     sd = test.sd
     for k, name in enumerate(names):
         sc = scales.get(name)
