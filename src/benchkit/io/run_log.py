@@ -20,8 +20,7 @@ import pyarrow as pa
 
 from benchkit.io.channel_map import DEFAULT_SOURCE, LogSource
 from benchkit.io.errors import InputError
-from benchkit.io.formats import choose_format
-from benchkit.io.formats import csv_dialect
+from benchkit.io.formats import choose_format, csv_dialect
 from benchkit.io.formats.csv_dialect import NOTES_KEY
 from benchkit.io.log_mapping import contract_table
 
@@ -43,15 +42,30 @@ MIN_DURATION_FRACTION = 0.95
 
 @dataclass
 class RunLog:
-    """Validated channels of one run, as float64 arrays with NaN samples removed."""
+    """Validated channels of one run, as float64 arrays with NaN samples removed.
+
+    Attributes
+    ----------
+    path : Path
+        The run's file.
+    channels : dict of str to numpy.ndarray
+        Each channel of the run's kind, a column of ``matrix``.
+    n_samples : int
+        Samples in the file, NaN samples included.
+    duration_s : float
+        The logged duration [s].
+    matrix : numpy.ndarray
+        The channels as the columns of one array, in :data:`CHANNELS_BY_KIND` order.
+    flags : list of str
+        The run's flags from reading (``nan_gap:N``, a guessed encoding).
+    """
 
     path: Path
     channels: dict[str, np.ndarray]
     n_samples: int
     duration_s: float
+    matrix: np.ndarray
     flags: list[str] = field(default_factory=list)
-    #: the channels as the columns of one array, in :data:`CHANNELS_BY_KIND` order (None: not kept)
-    matrix: np.ndarray | None = None
 
 
 def read_table(
@@ -228,7 +242,9 @@ def _enough_samples(path: Path, n: int, sample_rate_hz: float, duration_s: float
         raise InputError(path, f"only {n} samples; expected about {duration_s * sample_rate_hz:.0f}")
 
 
-def _checked(path: Path, x: np.ndarray, flags: list[str], kind: str, sample_rate_hz: float, duration_s: float) -> RunLog:
+def _checked(
+    path: Path, x: np.ndarray, flags: list[str], kind: str, sample_rate_hz: float, duration_s: float
+) -> RunLog:
     """The contract's checks of a run's channels ``x`` (a column per channel of ``kind``):
     NaN gaps, monotonic time, sample rate, duration."""
     needed = CHANNELS_BY_KIND[kind]
@@ -273,7 +289,7 @@ def _median(a: np.ndarray) -> float:
 
 def _bridge_nan_gaps(path: Path, x: np.ndarray, finite: np.ndarray, names) -> np.ndarray:
     """``x`` without its NaN samples (rows) where the gaps are short and few, else :class:`InputError`."""
-    nan = ~finite.all(axis=1)
+    nan: np.ndarray = ~np.all(finite, axis=1)
     share = nan.mean()
     gap = longest_run(nan)
     first = int(np.argmax(nan)) + 1
