@@ -110,3 +110,28 @@ def check_range(name: str, value: float, ranges: dict[str, tuple[float, float, s
     if not lo <= value <= hi:
         u = f" {unit}" if unit else ""
         raise ValueError(f"'{name}' = {value:g}{u} is outside the physical range {lo:g}..{hi:g}{u}")
+
+
+def stated_numbers(extra: dict | None, key: str, names, source, expected: str) -> dict[str, float]:
+    """A ``campaign.json`` key that maps some of ``names`` to numbers, as floats ({} when the key
+    is absent); :class:`InputError` naming the key and saying ``expected`` for anything else.
+
+    Parameters
+    ----------
+    extra : dict or None
+        The document's keys beyond its schema (``CampaignMeta.model_extra``).
+    key : str
+        The key (``torque_range_nm``).
+    names : collection of str
+        The names the key may map.
+    source : str or Path
+        The file, for the message.
+    expected : str
+        What the key should hold, as the message says it (``{"input_torque_nm": <max |T| in N·m>}``).
+    """
+    raw = (extra or {}).get(key, {})
+    if not isinstance(raw, dict) or any(
+        k not in names or isinstance(v, bool) or not isinstance(v, (int, float)) for k, v in raw.items()
+    ):
+        raise InputError(source, f"key '{key}': expected {expected}")
+    return {k: float(v) for k, v in raw.items()}

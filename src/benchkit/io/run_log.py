@@ -135,6 +135,16 @@ _UNIT_WORDS = {"s": "s", "rpm": "r/min", "nm": "N·m", "c": "°C", "kmh": "km/h"
 
 
 def missing_channel_problem(name: str, columns: list[str]) -> str:
+    """Why a required channel is missing, naming the columns that look like it (a wrong unit
+    suffix, a bare name) or, where none does, every column the file has.
+
+    Parameters
+    ----------
+    name : str
+        The contract's channel name (``input_torque_nm``).
+    columns : list of str
+        The file's column names.
+    """
     stem, unit = name.rsplit("_", 1)
     near = [c for c in columns if c.startswith(stem + "_") or c == stem]
     if near:
@@ -366,6 +376,7 @@ def read_run_log(
 
 
 def longest_run(mask: np.ndarray) -> int:
+    """The length of the longest run of True in a boolean array [samples] (0 where none)."""
     if not mask.any():
         return 0
     d = np.diff(np.concatenate(([0], mask.view(np.int8), [0])))
@@ -374,6 +385,7 @@ def longest_run(mask: np.ndarray) -> int:
 
 
 def first_non_numeric(col: pa.ChunkedArray) -> tuple[int, str]:
+    """The 1-based data row and text of a column's first value that is not a number."""
     values = col.to_pylist()
     for k, v in enumerate(values, start=1):
         if v is None:

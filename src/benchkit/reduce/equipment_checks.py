@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from benchkit.io.errors import InputError
+from benchkit.io.plausible import stated_numbers
 
 #: equipment kind -> (the channel holding its loss, the set-speed column)
 LOSS_CHANNEL = {
@@ -40,16 +40,13 @@ FALL_ALPHA = 1e-4
 
 def stated_ranges(extra: dict | None, source) -> dict[str, float]:
     """``campaign.json``'s ``equipment_loss_range_nm`` (kind -> largest loss [N·m]); {} when absent."""
-    raw = (extra or {}).get("equipment_loss_range_nm", {})
-    if not isinstance(raw, dict) or any(
-        k not in LOSS_CHANNEL or isinstance(v, bool) or not isinstance(v, (int, float)) for k, v in raw.items()
-    ):
-        raise InputError(
-            source,
-            "key 'equipment_loss_range_nm': expected {\"input_equipment\": <largest loss in N·m>, "
-            '"output_equipment": <largest loss in N·m>}',
-        )
-    return {k: float(v) for k, v in raw.items()}
+    return stated_numbers(
+        extra,
+        "equipment_loss_range_nm",
+        LOSS_CHANNEL,
+        source,
+        '{"input_equipment": <largest loss in N·m>, "output_equipment": <largest loss in N·m>}',
+    )
 
 
 def _zero_accuracy(sensors: dict, channel: str) -> float:

@@ -28,7 +28,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from benchkit.io.errors import InputError
+from benchkit.io.plausible import stated_numbers
 from benchkit.reduce.points import COVERAGE_K, sensor_uncertainty
 
 #: allowed relative deviation of the measured ratio n_in / (n_out i0) from the set ratio [-]
@@ -52,19 +52,17 @@ NEGATIVE_LOSS = "implausible: torque loss"
 def channel_limits(meta, source) -> dict[str, float]:
     """Largest plausible |sample| per run-log channel (module rule 1): torques [N·m], speeds
     [r/min], oil [°C]."""
-    declared = (meta.model_extra or {}).get("torque_range_nm", {})
-    if not isinstance(declared, dict) or any(
-        k not in TORQUE_CHANNELS or isinstance(v, bool) or not isinstance(v, (int, float)) for k, v in declared.items()
-    ):
-        raise InputError(
-            source,
-            "key 'torque_range_nm': expected {\"input_torque_nm\": <max |T| in N·m>, "
-            '"output_torque_nm": <max |T| in N·m>}',
-        )
+    declared = stated_numbers(
+        meta.model_extra,
+        "torque_range_nm",
+        TORQUE_CHANNELS,
+        source,
+        '{"input_torque_nm": <max |T| in N·m>, "output_torque_nm": <max |T| in N·m>}',
+    )
     out = {}
     for ch in TORQUE_CHANNELS:
         if ch in declared:
-            out[ch] = float(declared[ch])
+            out[ch] = declared[ch]
         elif ch in meta.sensors:
             out[ch] = SENSOR_OVERLOAD_FACTOR * meta.sensors[ch].full_scale
         else:

@@ -15,6 +15,8 @@ def _excluded_lines(r: CampaignResult) -> list[str]:
 
 
 def summary_text(r: CampaignResult) -> str:
+    """The lines `benchkit reduce` prints for one campaign: the failure and its checks, or the
+    counts of runs and points, the exclusions, the flags and where the outputs are."""
     if r.error:
         lines = [f"[{r.campaign}] FAILED: {r.error}"]
         lines += [f"  failed check: {f}" for f in r.failures if f not in r.error]

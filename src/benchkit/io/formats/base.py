@@ -57,6 +57,7 @@ class LogFormat:
 
 
 def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type's name where it has none), for one-line errors."""
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 

@@ -97,6 +97,8 @@ def dialect_of(path: Path, text: str, csv) -> tuple[str, str]:
 
 
 def read_csv(path: Path, data: bytes, source) -> pa.Table:
+    """A CSV run log's table in its dialect and encoding (module docstring); the arguments are
+    :class:`~benchkit.io.formats.base.LogFormat`'s ``read``'s. :class:`InputError` naming the file."""
     from benchkit.io.channel_map import DEFAULT_SOURCE
 
     csv = (source or DEFAULT_SOURCE).csv

@@ -97,6 +97,8 @@ class MdfLog:
 
 
 def read_mdf(path: Path, data: bytes, source) -> MdfLog:
+    """An MDF4 file's channel groups, read by asammdf (the arguments are
+    :class:`~benchkit.io.formats.base.LogFormat`'s ``read``'s); :class:`InputError` naming the file."""
     from asammdf import MDF
 
     with quiet_library("asammdf", "asammdf"):

@@ -12,6 +12,8 @@ from benchkit.io.formats.base import LogFormat, first_line
 
 
 def read_parquet(path: Path, data: bytes, source) -> pa.Table:
+    """A Parquet run log's table, its page checksums verified (the arguments are
+    :class:`~benchkit.io.formats.base.LogFormat`'s ``read``'s); :class:`InputError` naming the file."""
     try:
         return pq.read_table(pa.BufferReader(data), page_checksum_verification=True)
     except (pa.ArrowException, OSError) as exc:

@@ -110,6 +110,8 @@ class TdmsLog:
 
 
 def read_tdms(path: Path, data: bytes, source) -> TdmsLog:
+    """A TDMS file's groups and channels, read by npTDMS (the arguments are
+    :class:`~benchkit.io.formats.base.LogFormat`'s ``read``'s); :class:`InputError` naming the file."""
     from nptdms import TdmsFile
 
     try:
