@@ -77,22 +77,13 @@ def test_every_public_module_is_on_an_api_page():
     assert listed - modules == set(), f"API pages name modules that do not exist: {sorted(listed - modules)}"
 
 
-#: files being rewritten on another branch (the reducer, the run-log reader and its formats), whose
-#: docstrings come with that work; the allow-list goes once it is merged
-DOCSTRINGS_PENDING = ("benchkit/reduce/", "benchkit/io/run_log.py", "benchkit/io/formats/")
-
-
 def test_every_public_top_level_name_has_a_docstring():
     """Every public top-level function and class in src/benchkit has a docstring (the API pages
     render them; a name without one shows as a bare signature)."""
     src = Path(__file__).resolve().parents[1] / "src"
-    for pending in DOCSTRINGS_PENDING:
-        assert (src / pending).exists(), f"{pending} is allow-listed but does not exist: take it off"
     missing = []
     for p in sorted((src / "benchkit").rglob("*.py")):
         rel = p.relative_to(src).as_posix()
-        if rel.startswith(DOCSTRINGS_PENDING):
-            continue
         for node in ast.parse(p.read_text(encoding="utf-8")).body:
             kinds = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
             if isinstance(node, kinds) and not node.name.startswith("_") and ast.get_docstring(node) is None:
