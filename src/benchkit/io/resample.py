@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from benchkit.io.errors import InputError
+from benchkit.io.robust import median_finite
 
 
 def check_time_base(path: Path, channel: str, t: np.ndarray, sample_rate_hz: float, tolerance: float) -> None:
@@ -35,7 +36,7 @@ def check_time_base(path: Path, channel: str, t: np.ndarray, sample_rate_hz: flo
             f"time stamps are not strictly increasing ({t[k - 2]:g} then {t[k - 1]:g} s at sample {k})",
             channel=channel,
         )
-    med = float(np.median(dt))
+    med = float(median_finite(dt))
     nominal = 1.0 / sample_rate_hz
     if abs(med - nominal) > tolerance * nominal:
         raise InputError(

@@ -23,6 +23,7 @@ from benchkit.io.errors import InputError
 from benchkit.io.formats import choose_format, csv_dialect
 from benchkit.io.formats.csv_dialect import NOTES_KEY
 from benchkit.io.log_mapping import contract_table
+from benchkit.io.robust import median_finite
 
 #: channels each kind of run must have (contract section 1)
 CHANNELS_BY_KIND = {
@@ -270,7 +271,7 @@ def _checked(
         raise InputError(
             path, f"time_s is not strictly increasing ({t[k - 2]:g} then {t[k - 1]:g} s)", row=k, channel="time_s"
         )
-    med = float(_median(dt))
+    med = float(median_finite(dt))
     nominal = 1.0 / sample_rate_hz
     if abs(med - nominal) > SAMPLE_RATE_TOLERANCE * nominal:
         raise InputError(
@@ -286,15 +287,6 @@ def _checked(
         )
     channels = {name: x[:, j] for j, name in enumerate(needed)}
     return RunLog(path=path, channels=channels, n_samples=n, duration_s=duration, flags=flags, matrix=x)
-
-
-def _median(a: np.ndarray) -> float:
-    """The median of a finite 1-D array (the value of ``numpy.median``, without its checks)."""
-    m = len(a) // 2
-    if len(a) % 2:
-        return float(np.partition(a, m)[m])
-    p = np.partition(a, (m - 1, m))
-    return float((p[m - 1] + p[m]) / 2.0)
 
 
 def _bridge_nan_gaps(path: Path, x: np.ndarray, finite: np.ndarray, names) -> np.ndarray:

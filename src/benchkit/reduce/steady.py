@@ -34,6 +34,8 @@ from functools import lru_cache
 import numpy as np
 from scipy import stats
 
+from benchkit.io.robust import median_finite
+
 #: full scale assumed for a speed channel whose sensor ``campaign.json`` does not state [r/min]
 DEFAULT_SPEED_FULL_SCALE_RPM = 10_000.0
 #: accuracy class assumed for a sensor ``campaign.json`` does not state (torque flanges and speed
@@ -83,24 +85,14 @@ def channel_scales(sensors: dict, limits: dict[str, float]) -> tuple[tuple[str, 
     return tuple(out)
 
 
-def column_median(a: np.ndarray) -> np.ndarray:
-    """The median of each column of ``a`` (2-D, finite, at least one row): the value of
-    ``numpy.median(a, axis=0)`` without its checks and dispatch (the reducer's hot path)."""
-    m = len(a) // 2
-    if len(a) % 2:
-        return np.partition(a, m, axis=0)[m]
-    p = np.partition(a, (m - 1, m), axis=0)
-    return (p[m - 1] + p[m]) / 2.0
-
-
 def settle_index(x: np.ndarray, rule: SteadyRule) -> int:
     """First sample index after the start-up transient of the channels in ``x`` (1-D, or 2-D by
     column; finite, as :func:`~benchkit.io.run_log.validate_table` leaves a run)."""
     x = x.reshape(len(x), -1)
     half = len(x) // 2
     tail = x[half:]
-    ref = column_median(tail)
-    noise = 1.4826 * column_median(np.abs(tail - ref))
+    ref = median_finite(tail)
+    noise = 1.4826 * median_finite(np.abs(tail - ref))
     band = np.maximum(np.maximum(rule.noise_k * noise, rule.rel_band * np.abs(ref)), rule.abs_band)
     outside = (np.abs(x[:half] - ref) > band).any(axis=1)
     hits = np.flatnonzero(outside)
