@@ -91,12 +91,12 @@ def read_table(
         A missing, unreadable, truncated or corrupt file, a missing mapped channel and a unit
         that is unknown or does not fit.
     """
-    data, digest = _file_bytes(path)
+    data, digest = run_bytes(path)
     return _table(path, data, source or DEFAULT_SOURCE, kind, sample_rate_hz), digest
 
 
-def _file_bytes(path: Path) -> tuple[bytes, str]:
-    """The bytes of a run log and their SHA-256; :class:`InputError` where it cannot be read."""
+def run_bytes(path: Path) -> tuple[bytes, str]:
+    """The bytes of a run log and their SHA-256 (hex); :class:`InputError` where it cannot be read."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -304,11 +304,6 @@ def _bridge_nan_gaps(path: Path, x: np.ndarray, finite: np.ndarray, names) -> np
             f"and {MAX_NAN_FRACTION:.0%} that are bridged",
         )
     return x[~nan]
-
-
-def run_bytes(path: Path) -> tuple[bytes, str]:
-    """The bytes of a run log and their SHA-256 (hex); :class:`InputError` where it cannot be read."""
-    return _file_bytes(path)
 
 
 def run_from_bytes(

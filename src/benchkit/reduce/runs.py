@@ -89,8 +89,8 @@ def _check_magnitudes(path: Path, log: RunLog, kind: str, limits: tuple[tuple[st
     (``limits``: (channel, largest plausible |sample|) pairs; the first channel beyond is named)."""
     if not limits:
         return
-    columns = CHANNELS_BY_KIND[kind]
-    bound = np.array([dict(limits).get(c, np.inf) for c in columns])
+    by_channel = dict(limits)
+    bound = np.array([by_channel.get(c, np.inf) for c in CHANNELS_BY_KIND[kind]])
     if (np.abs(log.matrix) <= bound).all():
         return
     ch = log.channels
