@@ -162,7 +162,7 @@ def _reduce_campaign(folder: Path, out_root: Path, settings: ReduceSettings, bac
         warning = unlisted_warning(folder, set(c.index.rows["file"]))
         res.warnings += [warning] if warning else []
         runs, refused = read_runs(c, settings.steady, settings.workers, settings.progress, backend)
-        seen.update(zip(runs["file"], runs["sha256"]))  # each run's bytes as they were read
+        seen.update(zip(runs["file"].tolist(), runs["sha256"].tolist()))  # each run's bytes as they were read
         red = judge(c, runs, settings.outlier_k)
     except InputError as exc:
         res.error = str(exc)

@@ -248,7 +248,7 @@ def _budget(p: pd.DataFrame, s_loss: np.ndarray, u_eq_fit: np.ndarray, inp, sens
 def _point_flags(p: pd.DataFrame, g, expected_repeats: int, inp, sensors: dict) -> list[str]:
     """The comma-separated flags of each point (``benchkit.reduce.schema.POINT_FLAGS``)."""
     n = p["n_repeats"].to_numpy()
-    run_flags = g["flags"].agg(lambda s: set(",".join(s).split(",")) - {""})
+    run_flags = g["flags"].agg(lambda s: set(",".join(s).split(",")) - {""}).tolist()
     anyof = {c: g[c].any().to_numpy() for c in ("input_equipment_extrapolated", "output_equipment_extrapolated")}
     # a mean reading beyond the sensor's full scale: outside the range its accuracy class is
     # stated for (the plausibility check refuses only beyond SENSOR_OVERLOAD_FACTOR times it)
@@ -267,7 +267,7 @@ def _point_flags(p: pd.DataFrame, g, expected_repeats: int, inp, sensors: dict) 
             f.append("missing_repeat")
         if n[k] == 1:
             f.append("single_repeat")
-        f += [x for x in ("oil_out_of_tolerance", "transient") if x in run_flags.iloc[k]]
+        f += [x for x in ("oil_out_of_tolerance", "transient") if x in run_flags[k]]
         f += [x for x, hit in anyof.items() if hit[k]]
         if interpolated[k]:
             f.append("input_equipment_interpolated")

@@ -151,7 +151,8 @@ def refuse_duplicates(rows: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
     keys = ["kind", "ratio", "input_speed_rpm", "input_torque_nm", "output_speed_rpm", "repeat"]
     first_of: dict = {}
     files: dict[str, int] = {}
-    for rec in rows.to_dict("records"):
+    columns = {c: rows[c].tolist() for c in rows.columns}  # (a column's tolist: no per-cell dispatch)
+    for rec in (dict(zip(columns, values)) for values in zip(*columns.values())):
         key = tuple("" if (isinstance(rec[k], float) and np.isnan(rec[k])) else rec[k] for k in keys)
         if rec["file"] in files:
             why = f"the same file is already listed in row {files[rec['file']]}"
@@ -190,7 +191,7 @@ def read_runs(
     jobs = [
         RunJob(str(c.folder), f, k, m.sample_rate_hz, m.run_duration_s, m.oil_temp_setpoint_c,
                m.oil_temp_tolerance_c, rule, c.source, c.limits, c.scales, real)
-        for f, k in zip(rows["file"], rows["kind"])
+        for f, k in zip(rows["file"].tolist(), rows["kind"].tolist())
     ]  # fmt: skip
     summ = summaries(jobs, workers, progress, c.id, backend)
     runs = rows.reset_index(drop=True).rename(columns=SET_COLUMNS)

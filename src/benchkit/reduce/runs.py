@@ -70,7 +70,7 @@ def summarise_run(job: RunJob) -> tuple:
         data, row["sha256"] = run_bytes(path)
         log = run_from_bytes(path, data, job.source, job.kind, job.sample_rate_hz, job.duration_s)
         _check_magnitudes(path, log, job.kind, job.limits)
-        row.update(_window_stats(log, job))
+        row.update(_window_stats(path, log, job))
         row["n_samples"] = log.n_samples
         row["duration_s"] = log.duration_s
     except InputError as exc:
@@ -110,9 +110,8 @@ def _check_magnitudes(path: Path, log: RunLog, kind: str, limits: tuple[tuple[st
             )
 
 
-def _window_stats(log: RunLog, job: RunJob) -> dict:
+def _window_stats(path: Path, log: RunLog, job: RunJob) -> dict:
     ch, flags = log.channels, log.flags
-    path = Path(job.folder) / job.file
     rule = job.rule
     t = ch["time_s"]
     names = STEADY_CHANNELS[job.kind]
