@@ -229,6 +229,33 @@ def model_record(out: pd.DataFrame, spec: str, cycles) -> dict:
     return rec
 
 
+def read_calibration_record(rec, key: str = "calibration") -> dict | None:
+    """A model record's ``calibration`` (:func:`model_record`, with the fleet ``model`` and its
+    ``description``) read back and checked; ValueError naming the key at fault (``key``: the
+    record's own, e.g. ``model.calibration``) and what was expected. The record as given (bounds
+    null where unbounded), or None."""
+    from benchkit.fleet.fitted import FleetModel, record_bounds, record_get, record_level, record_object
+
+    if rec is None:
+        return None
+    rec = record_object(rec, key, "the calibration record (an object: specification, level, model, ftp / hwfet)")
+    spec = record_get(rec, "specification", key + ".", f"one of {sorted(CALIBRATIONS)}")
+    if not isinstance(spec, str) or spec not in CALIBRATIONS:
+        raise ValueError(f"key '{key}.specification': expected one of {sorted(CALIBRATIONS)}, found {spec!r}")
+    record_level(rec, key + ".")
+    if not isinstance(rec.get("description", ""), str):
+        raise ValueError(f"key '{key}.description': expected a text, found {rec['description']!r}")
+    FleetModel.from_dict(record_get(rec, "model", key + ".", "the fleet model record"), where=key + ".model.")
+    cycles = [on for on in CALIBRATION_CYCLES if on in rec]
+    if not cycles:
+        raise ValueError(f"key '{key}': expected the bounds of a calibration cycle ({' or '.join(CALIBRATION_CYCLES)})")
+    for on in cycles:
+        figs = record_object(rec[on], f"{key}.{on}", f"an object of bounds, one per figure of {list(TARGETS[on])}")
+        for f in TARGETS[on]:
+            record_bounds(record_get(figs, f, f"{key}.{on}.", "[lower, upper] bounds"), f"{key}.{on}.{f}")
+    return dict(rec)
+
+
 __all__ = [
     "CALIBRATIONS",
     "CALIBRATION_CYCLES",
@@ -241,6 +268,7 @@ __all__ = [
     "fold_models",
     "inner_residuals",
     "model_record",
+    "read_calibration_record",
     "residuals",
     "usable_specs",
 ]

@@ -365,7 +365,7 @@ def _read_model(path: Path):
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(path, f"not JSON: {exc}") from None
     record = doc.get("model", doc) if isinstance(doc, dict) else doc
-    try:
-        return FleetModel.from_dict(record)
+    try:  # every key checked, the error naming it (analysis.json: under "model")
+        return FleetModel.from_dict(record, where="model." if record is not doc else "")
     except ValueError as exc:
         raise InputError(path, str(exc)) from None

@@ -79,51 +79,127 @@ class FleetModel:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "FleetModel":
-        """The model of a :meth:`to_dict` record; ValueError naming what is wrong."""
+    def from_dict(cls, d: dict, where: str = "") -> "FleetModel":
+        """The model of a :meth:`to_dict` record; ValueError naming the key at fault (``where``:
+        the record's own key in its file, e.g. ``model.``) and what was expected."""
+        from benchkit.fleet.calibration import read_calibration_record
         from benchkit.fleet.intervals import read_interval_record
 
-        if not isinstance(d, dict) or d.get("format") != MODEL_FORMAT:
-            raise ValueError(f"not a fleet model record (expected format {MODEL_FORMAT!r})")
+        d = record_object(d, where.removesuffix(".") or "(top level)", "a fleet model record (an object)")
+        if d.get("format") != MODEL_FORMAT:
+            raise record_problem(where + "format", f"{MODEL_FORMAT!r} (a fleet model record)", d.get("format"))
+        names = record_get(d, "extensions", where, "a list of extension names")
+        if not isinstance(names, list) or not all(isinstance(e, str) for e in names):
+            raise record_problem(where + "extensions", "a list of extension names", names)
+        exts = tuple(names)
+        unknown = [e for e in exts if e not in EXTENSIONS]
+        if unknown:
+            raise ValueError(f"key '{where}extensions': unknown extension(s) {unknown}; known: {sorted(EXTENSIONS)}")
+        slopes, x0 = record_numbers(d, "slopes", where), record_numbers(d, "x0", where)
+        columns = {c for e in exts for c in EXTENSIONS[e].hot_columns}
+        if set(slopes) != set(x0) or not set(slopes) <= columns:
+            raise ValueError(
+                f"key '{where}slopes' / '{where}x0': expected the same columns, each of {sorted(columns)} "
+                f"(the extensions' attributes), found {sorted(slopes)} / {sorted(x0)}"
+            )
+        cold = record_numbers(d, "cold", where)
+        bag1 = [EXTENSIONS[e] for e in exts if EXTENSIONS[e].fit_bag1 is not None]
+        if len(bag1) > 1:
+            raise ValueError(f"key '{where}extensions': more than one cold-start extension: {[e.name for e in bag1]}")
         try:
-            exts = tuple(str(e) for e in d["extensions"])
-            unknown = [e for e in exts if e not in EXTENSIONS]
-            if unknown:
-                raise ValueError(f"unknown extension(s) {unknown}; known: {sorted(EXTENSIONS)}")
-            slopes = {str(c): float(b) for c, b in d["slopes"].items()}
-            x0 = {str(c): float(v) for c, v in d["x0"].items()}
-            if set(slopes) != set(x0):
-                raise ValueError("slopes and x0 name different columns")
-            cold = {str(k): float(v) for k, v in d["cold"].items()}
-            bag1 = [EXTENSIONS[e] for e in exts if EXTENSIONS[e].fit_bag1 is not None]
-            if len(bag1) > 1:
-                raise ValueError(f"more than one cold-start extension: {[e.name for e in bag1]}")
             for e in bag1:
                 if e.check is not None:
                     e.check(cold)
-            estimator = str(d.get("estimator", "huber"))
-            if estimator not in FUEL_ESTIMATORS:
-                raise ValueError(f"fuel-factor estimator {estimator!r} is not one of {sorted(FUEL_ESTIMATORS)}")
-            interval = read_interval_record(d.get("interval"))
-            shape = _read_shape(d.get("shape", {}), exts)
-            calibration = d.get("calibration")
-            if calibration is not None and not isinstance(calibration, dict):
-                raise ValueError("calibration: expected a record")
-            hot = HotFactor(float(d["b0"]), slopes, x0)
-            return cls(exts, hot, cold, estimator, interval, shape=shape, calibration=calibration)
-        except (KeyError, TypeError, AttributeError) as exc:
-            raise ValueError(f"fleet model record incomplete or malformed: {exc!r}") from None
+        except ValueError as exc:
+            raise ValueError(f"key '{where}cold': {exc}") from None
+        estimator = d.get("estimator", "huber")
+        if not isinstance(estimator, str) or estimator not in FUEL_ESTIMATORS:
+            raise record_problem(where + "estimator", f"one of {sorted(FUEL_ESTIMATORS)}", estimator)
+        interval = read_interval_record(d.get("interval"), where + "interval")
+        shape = _read_shape(d.get("shape", {}), exts, where + "shape")
+        calibration = read_calibration_record(d.get("calibration"), where + "calibration")
+        hot = HotFactor(record_number(d, "b0", where), slopes, x0)
+        return cls(exts, hot, cold, str(estimator), interval, shape=shape, calibration=calibration)
 
 
-def _read_shape(rec, exts: tuple[str, ...]) -> dict[str, float]:
+def _read_shape(rec, exts: tuple[str, ...], key: str = "shape") -> dict[str, float]:
     """The ``shape`` of a model record: one positive factor per shape extension of ``exts``."""
-    if not isinstance(rec, dict):
-        raise ValueError("shape: expected {parameter: factor}")
-    shape = {str(k): float(v) for k, v in rec.items()}
-    want = {str(EXTENSIONS[e].shape_parameter) for e in exts if EXTENSIONS[e].shape_parameter}
-    if set(shape) != want or not all(np.isfinite(v) and v > 0 for v in shape.values()):
-        raise ValueError(f"shape {shape}: expected a positive factor for each of {sorted(want)}")
+    want = sorted({str(EXTENSIONS[e].shape_parameter) for e in exts if EXTENSIONS[e].shape_parameter})
+    expected = f"a positive factor for each of {want}, nothing else"
+    obj = record_object(rec, key, expected)
+    shape = {str(k): record_number(obj, k, key + ".") for k in obj}
+    if sorted(shape) != want or not all(v > 0 for v in shape.values()):
+        raise record_problem(key, expected, rec)
     return shape
+
+
+# --- reading a record back: a user's file (``--model-from``), so every key is checked ------------
+
+
+def record_problem(key: str, expected: str, value=None, missing: bool = False) -> ValueError:
+    """The error of one key of a model record: ``key '<key>': expected <expected>, found <value>``
+    (or ``it is missing``); the command adds the file (:class:`benchkit.io.errors.InputError`)."""
+    if missing:
+        found = "it is missing"
+    elif isinstance(value, (dict, list)):
+        found = f"found {'an object' if isinstance(value, dict) else f'a list of {len(value)}'}: {value!r:.80}"
+    else:
+        found = f"found {'null' if value is None else repr(value)}"
+    return ValueError(f"key '{key}': expected {expected}, {found}")
+
+
+def is_number(value) -> bool:
+    """A finite JSON number (not a boolean)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
+
+
+def record_get(rec: dict, name: str, where: str, expected: str):
+    """``rec[name]``, or a :func:`record_problem` naming ``<where><name>`` where it is absent."""
+    if name not in rec:
+        raise record_problem(where + name, expected, missing=True)
+    return rec[name]
+
+
+def record_object(value, key: str, expected: str = "an object") -> dict:
+    """``value`` if it is a JSON object, else a :func:`record_problem`."""
+    if not isinstance(value, dict):
+        raise record_problem(key, expected, value)
+    return value
+
+
+def record_number(rec: dict, name: str, where: str) -> float:
+    """The finite number ``rec[name]``."""
+    v = record_get(rec, name, where, "a finite number")
+    if not is_number(v):
+        raise record_problem(where + name, "a finite number", v)
+    return float(v)
+
+
+def record_numbers(rec: dict, name: str, where: str) -> dict[str, float]:
+    """The object ``rec[name]`` of finite numbers ({name: number})."""
+    expected = "an object of finite numbers"
+    v = record_object(record_get(rec, name, where, expected), where + name, expected)
+    return {str(k): record_number(v, k, f"{where}{name}.") for k in v}
+
+
+def record_bounds(value, key: str) -> tuple[float, float]:
+    """A pair [lower, upper] of residual bounds, null for an unbounded side (-inf / +inf), ordered."""
+    expected = "[lower, upper]: two numbers (null for an unbounded side), lower <= upper"
+    if not (isinstance(value, list) and len(value) == 2 and all(x is None or is_number(x) for x in value)):
+        raise record_problem(key, expected, value)
+    lo = -np.inf if value[0] is None else float(value[0])
+    hi = np.inf if value[1] is None else float(value[1])
+    if not lo <= hi:
+        raise record_problem(key, expected, value)
+    return lo, hi
+
+
+def record_level(rec: dict, where: str) -> float:
+    """The interval level ``rec['level']``: a number in (0, 1)."""
+    v = record_get(rec, "level", where, "a number in (0, 1)")
+    if not (is_number(v) and 0.0 < v < 1.0):
+        raise record_problem(where + "level", "a number in (0, 1)", v)
+    return float(v)
 
 
 def fit_model(t: pd.DataFrame, extensions: tuple[str, ...] = (), estimator: str = "huber") -> FleetModel:

@@ -113,16 +113,15 @@ def interval_record_json(rec: dict) -> dict:
     }
 
 
-def read_interval_record(rec) -> dict | None:
-    """An interval record read back (``ftp`` / ``hwfet``: two bounds, None for an unbounded side)."""
+def read_interval_record(rec, key: str = "interval") -> dict | None:
+    """An interval record read back (``ftp`` / ``hwfet``: two bounds, None for an unbounded side);
+    ValueError naming the key at fault (``key``: the record's own) and what was expected."""
+    from benchkit.fleet.fitted import record_bounds, record_get, record_level, record_object
+
     if rec is None:
         return None
-    if not isinstance(rec, dict) or not 0.0 < float(rec.get("level", 0.0)) < 1.0:
-        raise ValueError("interval: expected a record with a level in (0, 1)")
-    out = dict(rec)
-    for c, side in (("ftp", (-np.inf, np.inf)), ("hwfet", (-np.inf, np.inf))):
-        lo, hi = rec[c]
-        out[c] = [side[0] if lo is None else float(lo), side[1] if hi is None else float(hi)]
-        if not out[c][0] <= out[c][1]:
-            raise ValueError(f"interval: {c} bounds {out[c]} not ordered")
+    out = dict(record_object(rec, key, "an interval record (an object with level, ftp and hwfet)"))
+    out["level"] = record_level(out, key + ".")
+    for c, _ in CYCLES:
+        out[c] = list(record_bounds(record_get(out, c, key + ".", "[lower, upper] bounds"), f"{key}.{c}"))
     return out

@@ -198,11 +198,15 @@ def _warmup_extra(t: pd.DataFrame, prm: dict) -> np.ndarray:
 
 
 def _check_cold(prm: dict) -> None:
+    if "p" not in prm:
+        raise ValueError("the cold-start penalty p is missing")
     if prm.get("tau_s") not in TAUS_S:
         raise ValueError(f"cold-start tau {prm.get('tau_s')} s is not one of {TAUS_S}")
 
 
 def _check_warmup(prm: dict) -> None:
+    if "a" not in prm:
+        raise ValueError("the warm-up penalty a is missing")
     if (int(prm.get("shape_index", -1)), prm.get("heat_capacity_kj_per_k_l")) not in WARMUP_GRID:
         raise ValueError(
             f"warm-up shape index {prm.get('shape_index')} / heat capacity "
