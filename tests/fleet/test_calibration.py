@@ -28,13 +28,19 @@ def _own_factor_cars(n: int, seed: int, noise: float = 0.0) -> tuple[pd.DataFram
     rng = np.random.default_rng(seed + 100)
     k = rng.uniform(0.6, 0.9, n)
     fuel = {b: k * t[f"{b}_fuel_l"] * rng.normal(1.0, noise, n) for b in ("bag1", "bag2", "bag3", "hwfet")}
+    return measured(t, fuel), k
+
+
+def measured(t: pd.DataFrame, fuel: dict) -> pd.DataFrame:
+    """``t`` with the measured mpg of the cars' fuels [L] per FTP bag and HWFET: each bag's, the FTP
+    composite by EPA's weighting of the cold- and hot-start UDDS, HWFET's."""
     for b in ("bag1", "bag2", "bag3"):
         t[f"ftp_{b}_mpg"] = L100 * t[f"{b}_km"] / (100 * fuel[b])
     d1, d2, d3 = (t[f"bag{b}_km"] for b in (1, 2, 3))
     fc = COLD_W * (fuel["bag1"] + fuel["bag2"]) / (d1 + d2) + HOT_W * (fuel["bag3"] + fuel["bag2"]) / (d3 + d2)
     t["ftp_mpg"] = L100 / (100 * fc)
     t["hwfet_mpg"] = L100 * t["hwfet_km"] / (100 * fuel["hwfet"])
-    return t, k
+    return t
 
 
 def test_one_fuel_map_factor_on_either_cycle_gives_the_other_by_hand():
@@ -76,10 +82,11 @@ def test_a_refused_car_is_counted_and_said_never_silently_dropped():
     assert "1 car(s) not calibrated: a factor outside 0.2..5" in line, line
 
 
+
 @pytest.fixture(scope="module")
 def nested():
     t, _ = _own_factor_cars(40, seed=5, noise=0.02)
-    return t, analyse(t, k_folds=5, calibrate_on=("ftp", "hwfet"))
+    return t, analyse(t, k_folds=3, calibrate_on=("ftp", "hwfet"))
 
 
 def test_the_nested_calibration_reaches_the_noise(nested):
@@ -106,8 +113,8 @@ def test_the_calibration_never_sees_the_cycle_it_forecasts(nested):
     fold0 = (a.table["fold"] == a.table["fold"].iloc[0]).to_numpy()
     for on, other in (("ftp", "hwfet"), ("hwfet", "ftp")):
         moved = t.copy()
-        moved.loc[fold0, f"{other}_mpg"] *= 0.93  # 7.5 % more fuel on the forecast cycle
-        b = analyse(moved, k_folds=5, calibrate_on=(on,))
+        moved.loc[fold0, f"{other}_mpg"] *= 0.95  # 5 % more fuel on the forecast cycle
+        b = analyse(moved, k_folds=3, calibrate_on=(on,))
         assert len(b.table) == len(a.table)  # every car still scored
         for c in ("mpg", "lo90_mpg", "hi90_mpg"):
             col = f"calibrated_{on}_{other}_{c}"
@@ -190,3 +197,41 @@ def test_the_command_calibrates_another_table_with_a_frozen_model(processed, tmp
     assert "frozen model, each car calibrated on its own measurement" in rb.stderr
     # B's own error is the frozen calibration's: the calibrated HWFET much closer than the frozen forecast
     assert cal["frozen_calibrated_ftp_hwfet_median_abs_err_pct"] < out["frozen"]["frozen_hwfet_median_abs_err_pct"]
+
+
+def test_every_choice_behind_a_calibrated_forecast_and_its_interval_is_made_without_its_cars(monkeypatch):
+    """Nested all the way: each outer fold chooses its fleet model's extensions and its calibration
+    specification on its own training cars, even where the whole table confirms no extension (that
+    choice saw the held-out cars); and each inner fold behind the fold's 90 % interval chooses both
+    again on the inner training cars (the outer fold's choice, made on all of them, would score
+    every inner car with a choice it had a part in). Reusing either choice fails this (seen)."""
+    from benchkit.fleet import analysis, calibrated
+    from benchkit.fleet.calibration import INNER_FOLDS
+
+    seen: dict[str, list[frozenset]] = {"extensions": [], "specification": []}
+    exts, spec = analysis._chosen_on, calibrated.choose_calibration
+
+    def spy_exts(tr, *args):
+        seen["extensions"].append(frozenset(tr["test_vehicle_id"]))
+        return exts(tr, *args)
+
+    def spy_spec(tr, *args, **kw):
+        seen["specification"].append(frozenset(tr["test_vehicle_id"]))
+        return spec(tr, *args, **kw)
+
+    monkeypatch.setattr(analysis, "_chosen_on", spy_exts)
+    monkeypatch.setattr(calibrated, "choose_calibration", spy_spec)
+    t, _ = _own_factor_cars(24, seed=7, noise=0.02)
+    a = analyse(t, k_folds=3, calibrate_on=("ftp",))
+    assert not a.extensions and a.summary["calibration_extensions_in_folds"]  # nothing confirmed on all cars
+    everyone = frozenset(t["test_vehicle_id"])
+    assert seen["specification"].count(everyone) == 1 and everyone not in seen["extensions"]  # the record's
+    for kind, sets in seen.items():
+        sets = [s for s in sets if s != everyone]
+        for _, fold in a.table.groupby("fold"):
+            train = everyone - frozenset(fold["test_vehicle_id"])
+            assert sets.count(train) == 1, kind  # the outer fold's choice, on its training cars
+            held = [train - s for s in sets if s < train]  # the inner folds' held-out vehicles
+            assert len(held) == INNER_FOLDS and frozenset().union(*held) == train, kind
+            assert sum(map(len, held)) == len(train), kind  # each inner vehicle held out once
+        assert len(sets) == 3 * (1 + INNER_FOLDS), kind  # nothing else

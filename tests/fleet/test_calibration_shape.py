@@ -15,13 +15,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from tests.fleet.test_fleet import L100, _synthetic
+from tests.fleet.test_calibration import measured
+from tests.fleet.test_fleet import _synthetic
 
 from benchkit.fleet.calibration import calibrate_cars
 from benchkit.fleet.calibration_choice import choose_calibration
 from benchkit.fleet.confirmation import halves
 from benchkit.fleet.fitted import fit_model
-from benchkit.fleet.models import COLD_W, HOT_W
 from benchkit.fleet.shape import SHAPE_GRID, fit_shape, fuel_slopes, shaped
 
 STEP = 0.25  # the engine-friction sensitivity run's factor - 1 (benchkit.sim.calibration, by contract)
@@ -50,13 +50,7 @@ def _friction_cars(n: int, seed: int, x, noise: float = 0.0, own=(1.0, 1.0), c=0
         g[b] = share * f * rng.uniform(0.8, 1.2, n)  # each car's own share
         t[f"{b}_fuel_l_engine_friction"] = f + STEP * g[b]
         fuel[b] = K_FLEET * own_k * (f + (x - 1.0 + c) * g[b]) * rng.normal(1.0, noise, n)
-    for b in ("bag1", "bag2", "bag3"):
-        t[f"ftp_{b}_mpg"] = L100 * t[f"{b}_km"] / (100 * fuel[b])
-    d1, d2, d3 = (t[f"bag{b}_km"] for b in (1, 2, 3))
-    fc = COLD_W * (fuel["bag1"] + fuel["bag2"]) / (d1 + d2) + HOT_W * (fuel["bag3"] + fuel["bag2"]) / (d3 + d2)
-    t["ftp_mpg"] = L100 / (100 * fc)
-    t["hwfet_mpg"] = L100 * t["hwfet_km"] / (100 * fuel["hwfet"])
-    return t, {"g": g, "own_k": own_k, "fuel": fuel}
+    return measured(t, fuel), {"g": g, "own_k": own_k, "fuel": fuel}
 
 
 def test_the_slopes_and_the_shaped_fuels_by_hand():

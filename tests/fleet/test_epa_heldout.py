@@ -91,9 +91,10 @@ def test_held_out_errors_against_the_epa_measurements(summary):
 # residuals are among the training cars' and widen every fold's bounds.) A mutation that gives
 # the cars the map's uncertainty alone (no model part: bounds of 0) covers 0 %; seen failing.
 # Calibrated on one cycle (issue 25: the calibrated interval must be the narrower one and still
-# cover): FTP -> HWFET and HWFET -> FTP both 92.9 %, median half-widths 7.1 / 6.7 %, against the
-# uncalibrated 11.5 / 12.0 %.
-@pytest.mark.slow  # about 60 s on top of the fleet run: the nested calibration's choice in 35 folds
+# cover): FTP -> HWFET and HWFET -> FTP both 92.9 %, median half-widths 8.0 / 7.7 %, against the
+# uncalibrated 11.5 / 12.0 % (ratios 0.70 / 0.64; 7.1 / 6.7 % while the inner folds reused the
+# outer fold's choice of specification, which saw the inner held-out cars: too narrow).
+@pytest.mark.slow  # about 120 s CPU on top of the fleet run: the calibration chosen in 36 folds, 180 inner ones
 def test_the_per_car_intervals_cover_the_epa_measurements(results):
     s = analyse(results, calibrate_on=("ftp", "hwfet")).summary
     figures = {k: round(v, 1) for k, v in s.items() if k.endswith("coverage90_pct")}

@@ -22,7 +22,8 @@ MODEL = {"format": "benchkit-fleet-model/1", "extensions": ["cold_start"], "b0":
          "cold": {"p": 0.5, "tau_s": 150.0}, "estimator": "huber",
          "interval": {"level": 0.9, "ftp": [-0.1, 0.12], "hwfet": [None, 0.1], "method": "split-conformal"}}
 #: a record as ``benchkit fleet --calibrate-on ftp`` writes it (``analysis.json``'s ``model``)
-RECORD = {**MODEL, "calibration": {"specification": "fuel_map", "level": 0.9, "description": "the car's fuel-map factor",
+RECORD = {**MODEL, "calibration": {"specification": "fuel_map", "level": 0.9,
+                                   "description": "the car's fuel-map factor",
                                    "residual": "log(measured mpg / calibrated forecast mpg)",
                                    "model": {k: v for k, v in MODEL.items() if k != "interval"}, "ftp": BOUNDS}}
 

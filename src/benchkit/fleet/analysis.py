@@ -256,7 +256,7 @@ def _calibration(t, folds, out: pd.DataFrame, final: FleetModel, ext_params, ext
         return {}
     by_fold = {int(p["fold"]): tuple(p["extensions"]) for p in ext_params}
     cols, cal_summary, final.calibration = analyse_calibration(
-        t, folds, by_fold, exts, spec.fuel_estimator, calibrate_on, intervals
+        t, folds, by_fold, exts, spec.fuel_estimator, calibrate_on, intervals, lambda tr: _chosen_on(tr, spec)
     )
     for name, v in cols.items():
         out[name] = v

@@ -34,26 +34,49 @@ def check_cycles(cycles) -> tuple[str, ...]:
 
 
 def analyse_calibration(
-    t: pd.DataFrame, folds: np.ndarray, exts_by_fold: dict, exts, estimator: str, cycles, intervals: bool = True
+    t: pd.DataFrame,
+    folds: np.ndarray,
+    exts_by_fold: dict,
+    exts,
+    estimator: str,
+    cycles,
+    intervals: bool = True,
+    choose_exts=None,
 ) -> tuple[dict, dict, dict]:
     """(columns for the analysis table, summary entries, the model's ``calibration`` record).
 
     The specification is chosen and confirmed on every scored car (the record's, and what
     ``--model-from`` uses), and again on the training cars of each fold for the held-out
-    figures (nested); each fold's model has the extensions chosen on that fold."""
+    figures (nested), with the fold's extensions: ``exts_by_fold``'s, or where a fold has none
+    there, ``choose_exts(train)``'s (the analysis' own rule, :func:`benchkit.fleet.analysis._chosen_on`;
+    None: no extensions). The intervals' inner folds choose both again the same way
+    (:func:`benchkit.fleet.calibration.nested_residuals`)."""
     from benchkit.fleet.fitted import fit_model
 
     cycles = check_cycles(cycles)
+    choose_exts = choose_exts or (lambda _: ())
+
+    def rule(tr: pd.DataFrame) -> tuple[tuple[str, ...], str]:
+        """What one fold's training cars choose: the extensions, then the specification with them."""
+        e = tuple(choose_exts(tr))
+        return e, choose_calibration(tr, e, estimator, reverse=False)["specification"]
+
     choice = choose_calibration(t, exts, estimator)
+    # every fold chooses its extensions on its own training cars: the whole table's choice (which
+    # saw the fold's held-out cars) never decides them, not even where it confirmed none
+    by_fold: dict[int, tuple[str, ...]] = {}
+    for k in (int(k) for k in np.unique(folds)):
+        by_fold[k] = tuple(exts_by_fold[k]) if k in exts_by_fold else tuple(choose_exts(t[folds != k]))
     spec_by_fold = {
-        int(k): choose_calibration(t[folds != k], exts_by_fold.get(int(k), ()), estimator, reverse=False)[
-            "specification"
-        ]
-        for k in np.unique(folds)
+        k: choose_calibration(t[folds != k], e, estimator, reverse=False)["specification"] for k, e in by_fold.items()
     }
-    summary: dict = {"calibration": choice, "calibration_chosen_in_folds": dict(Counter(spec_by_fold.values()))}
+    summary: dict = {
+        "calibration": choice,
+        "calibration_chosen_in_folds": dict(Counter(spec_by_fold.values())),
+        "calibration_extensions_in_folds": dict(Counter("+".join(e) or "none" for e in by_fold.values())),
+    }
     out = t[list(MEASURED.values())].copy()
-    cols = calibrated_columns(t, folds, exts_by_fold, spec_by_fold, estimator, cycles, intervals)
+    cols = calibrated_columns(t, folds, by_fold, spec_by_fold, estimator, cycles, rule, intervals)
     for name, v in cols.items():
         out[name] = v
     for on in cycles:

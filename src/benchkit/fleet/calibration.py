@@ -17,8 +17,10 @@ calibrated with the fold's model (fitted on the training cars, with the extensio
 them, and the calibration specification chosen and confirmed on them,
 :mod:`benchkit.fleet.calibration_choice`). The 90 % interval of a calibrated forecast comes
 from calibrated residuals of the fold's training cars (grouped inner folds: each calibrated on
-its own measurement with a model it had no part in, scored on the other cycle; split-conformal
-bounds), as the uncalibrated intervals do (:mod:`benchkit.fleet.intervals`).
+its own measurement with a model it had no part in, its extensions and specification chosen
+again on the inner fold's training cars by the outer fold's rule, :func:`nested_residuals`;
+scored on the other cycle; split-conformal bounds), as the uncalibrated intervals do
+(:mod:`benchkit.fleet.intervals`).
 """
 
 from __future__ import annotations
@@ -140,31 +142,69 @@ def fold_models(tr: pd.DataFrame, exts, specs, estimator: str) -> dict[str, Flee
     return out
 
 
-def inner_residuals(tr: pd.DataFrame, exts, specs, estimator: str, cycles=CALIBRATION_CYCLES) -> dict:
-    """{spec: {cycle: {figure: calibrated residuals}}} of the cars ``tr``, each held out by grouped
-    inner folds (module docstring)."""
+def _inner_folds(tr: pd.DataFrame) -> np.ndarray:
     from benchkit.fleet.analysis import grouped_folds
     from benchkit.fleet.diagnosis import group_codes
 
-    inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
+    return grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
+
+
+def _put_residuals(out: dict, model: FleetModel, te: pd.DataFrame, sel: np.ndarray, name: str) -> None:
+    """The calibrated residuals of the cars ``te`` (rows ``sel``) by specification ``name`` into
+    ``out`` ({cycle: {figure: array}})."""
+    for on, figs in out.items():
+        pred, _ = calibrate_cars(model, te, on, CALIBRATIONS[name].parameter)
+        for f, v in residuals(pred, te).items():
+            figs[f][sel] = v
+
+
+def inner_residuals(tr: pd.DataFrame, exts, specs, estimator: str, cycles=CALIBRATION_CYCLES) -> dict:
+    """{spec: {cycle: {figure: calibrated residuals}}} of the cars ``tr``, each held out by grouped
+    inner folds, every one of ``specs`` with the extensions ``exts``: what the choice of a
+    specification scores (:mod:`benchkit.fleet.calibration_choice`)."""
+    inner = _inner_folds(tr)
     out = {s: {on: {f: np.full(len(tr), np.nan) for f in TARGETS[on]} for on in cycles} for s in specs}
     for j in np.unique(inner):
         te, sel = tr[inner == j], np.flatnonzero(inner == j)
         models = fold_models(tr[inner != j], exts, specs, estimator)
         for s in specs:
-            for on in cycles:
-                pred, _ = calibrate_cars(models[s], te, on, CALIBRATIONS[s].parameter)
-                for f, v in residuals(pred, te).items():
-                    out[s][on][f][sel] = v
+            _put_residuals(out[s], models[s], te, sel, s)
+    return out
+
+
+def nested_residuals(tr: pd.DataFrame, rule, estimator: str, cycles=CALIBRATION_CYCLES) -> dict:
+    """{cycle: {figure: calibrated residuals}} of the cars ``tr`` (an outer fold's training cars),
+    each held out by grouped inner folds, with the extensions and the specification chosen again
+    on each inner fold's training cars by ``rule(train) -> (extensions, specification)``: the rule
+    the outer fold was chosen by. A residual's car took no part in choosing what calibrates it, as
+    the outer fold's cars took none (reusing the outer fold's choice, made on all of ``tr``, would
+    score each inner car with a choice it had a part in: inner residuals slightly optimistic, the
+    interval built from them too narrow)."""
+    inner = _inner_folds(tr)
+    out = {on: {f: np.full(len(tr), np.nan) for f in TARGETS[on]} for on in cycles}
+    for j in np.unique(inner):
+        fit = tr[inner != j]
+        exts, name = rule(fit)
+        _put_residuals(
+            out, fold_models(fit, exts, (name,), estimator)[name], tr[inner == j], np.flatnonzero(inner == j), name
+        )
     return out
 
 
 def calibrated_columns(
-    t: pd.DataFrame, folds: np.ndarray, exts_by_fold: dict, spec_by_fold: dict, estimator: str, cycles, intervals=True
+    t: pd.DataFrame,
+    folds: np.ndarray,
+    exts_by_fold: dict,
+    spec_by_fold: dict,
+    estimator: str,
+    cycles,
+    rule,
+    intervals: bool = True,
 ) -> dict[str, np.ndarray]:
     """Held-out calibrated forecasts (module docstring), per calibration cycle ``on``:
     ``calibrated_<on>_<figure>_mpg``, ``_err_pct``, ``_lo90_mpg`` / ``_hi90_mpg`` (with
-    ``intervals``) and ``calibrated_<on>_factor``."""
+    ``intervals``: from :func:`nested_residuals` by ``rule``, the rule that chose the fold's
+    ``exts_by_fold`` / ``spec_by_fold``) and ``calibrated_<on>_factor``."""
     cols: dict[str, np.ndarray] = {}
 
     def put(name: str, sel: np.ndarray, v) -> None:
@@ -172,9 +212,9 @@ def calibrated_columns(
 
     for k in np.unique(folds):
         tr, te, sel = t[folds != k], t[folds == k], np.flatnonzero(folds == k)
-        exts, name = tuple(exts_by_fold.get(int(k), ())), spec_by_fold[int(k)]
+        exts, name = tuple(exts_by_fold[int(k)]), spec_by_fold[int(k)]
         model = fold_models(tr, exts, (name,), estimator)[name]
-        inner = inner_residuals(tr, exts, (name,), estimator, cycles)[name] if intervals else {}
+        inner = nested_residuals(tr, rule, estimator, cycles) if intervals else {}
         for on in cycles:
             p = f"calibrated_{on}"
             pred, factor = calibrate_cars(model, te, on, CALIBRATIONS[name].parameter)
@@ -268,6 +308,7 @@ __all__ = [
     "fold_models",
     "inner_residuals",
     "model_record",
+    "nested_residuals",
     "read_calibration_record",
     "residuals",
     "usable_specs",
