@@ -80,7 +80,13 @@ def test_a_refused_car_is_counted_and_said_never_silently_dropped():
     assert s["calibrated_ftp_hwfet_cars"] == 3 and s["calibrated_ftp_hwfet_refused_cars"] == 1
     (line,) = calibration_lines(s, "calibrated", ("ftp",))
     assert "1 car(s) not calibrated: a factor outside 0.2..5" in line, line
-
+    # a car whose bags were not measured (the EPA file's 22 of 70) has no bag error: not a refused car
+    out["ftp_bag1_mpg"] = [30.0, 30.0, 30.0, np.nan]
+    out.loc[3, "calibrated_ftp_bag1_err_pct"] = np.nan
+    s = figures(out, "calibrated", "ftp")
+    assert s["calibrated_ftp_bag1_refused_cars"] == 1 and s["calibrated_ftp_bag1_cars"] == 2
+    (line,) = calibration_lines(s, "calibrated", ("ftp",))
+    assert "1 car(s) not calibrated" in line, line
 
 
 @pytest.fixture(scope="module")

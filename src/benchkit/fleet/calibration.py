@@ -237,7 +237,9 @@ def figures(out: pd.DataFrame, prefix: str, on: str) -> dict:
     for f in TARGETS[on]:
         key = f"{prefix}_{on}_{f}"
         e = np.abs(out[f"{key}_err_pct"].to_numpy(float))
-        refused = int(np.count_nonzero(~np.isfinite(e)))  # a factor outside FACTOR_RANGE: no forecast
+        measured = out[MEASURED[f]].notna().to_numpy() if MEASURED[f] in out else np.ones(len(e), bool)
+        # measured but not forecast: a factor outside FACTOR_RANGE (a car without that bag is not one)
+        refused = int(np.count_nonzero(measured & ~np.isfinite(e)))
         e = e[np.isfinite(e)]
         s[f"{key}_refused_cars"] = refused
         if e.size == 0:
