@@ -135,10 +135,12 @@ def fit_hot_factor(t: pd.DataFrame, columns: tuple[str, ...] = (), estimator: st
     if estimator not in FUEL_ESTIMATORS:
         raise ValueError(f"fuel-factor estimator {estimator!r}: one of {sorted(FUEL_ESTIMATORS)}")
     ys, xs = [], []
-    for fuel, km, measured in HOT:
-        b = t.dropna(subset=[measured, *columns])
-        ys.append(np.log(measured_fuel_l(b[measured], b[km]).to_numpy() / b[fuel].to_numpy()))
-        xs.append(b[list(columns)].to_numpy(float).reshape(len(b), len(columns)))
+    x_all = t[list(columns)].to_numpy(float).reshape(len(t), len(columns))
+    for fuel, km, measured in HOT:  # the cars with this measurement and every column (numpy: fitted often)
+        m = t[measured].to_numpy(float)
+        ok = ~np.isnan(m) & ~np.isnan(x_all).any(axis=1)
+        ys.append(np.log(measured_fuel_l(m[ok], t[km].to_numpy(float)[ok]) / t[fuel].to_numpy(float)[ok]))
+        xs.append(x_all[ok])
     y, x = np.concatenate(ys), np.vstack(xs)
     x0 = x.mean(axis=0)
     design = np.column_stack([np.ones(len(y)), x - x0])
