@@ -29,7 +29,13 @@ CYCLES = (("ftp", "ftp_mpg"), ("hwfet", "hwfet_mpg"))
 
 
 def _inner_residuals(tr: pd.DataFrame, exts: tuple[str, ...], estimator: str) -> dict[str, np.ndarray]:
-    """Held-out residuals of the training cars ``tr`` by grouped inner folds."""
+    """Held-out residuals of the training cars ``tr`` by grouped inner folds.
+
+    The inner folds refit the outer fold's extensions ``exts`` rather than choose them again on
+    their own training cars (as the calibrated intervals do, ``benchkit.fleet.calibration.nested_residuals``):
+    that choice saw the inner held-out cars, so in principle these residuals are slightly
+    optimistic. On the bundled EPA file choosing again changed no figure (measured once: every
+    inner fold chooses the cold start, as every outer fold does), at four times the CPU."""
     from benchkit.fleet.analysis import grouped_folds
 
     inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
