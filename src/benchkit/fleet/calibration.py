@@ -17,8 +17,10 @@ calibrated with the fold's model (fitted on the training cars, with the extensio
 them, and the calibration specification chosen and confirmed on them,
 :mod:`benchkit.fleet.calibration_choice`). The 90 % interval of a calibrated forecast comes
 from calibrated residuals of the fold's training cars (grouped inner folds: each calibrated on
-its own measurement with a model it had no part in, scored on the other cycle; split-conformal
-bounds), as the uncalibrated intervals do (:mod:`benchkit.fleet.intervals`).
+its own measurement with a model it had no part in, its extensions and specification chosen
+again on the inner fold's training cars by the outer fold's rule, :func:`nested_residuals`;
+scored on the other cycle; split-conformal bounds), as the uncalibrated intervals do
+(:mod:`benchkit.fleet.intervals`).
 """
 
 from __future__ import annotations
@@ -140,31 +142,69 @@ def fold_models(tr: pd.DataFrame, exts, specs, estimator: str) -> dict[str, Flee
     return out
 
 
-def inner_residuals(tr: pd.DataFrame, exts, specs, estimator: str, cycles=CALIBRATION_CYCLES) -> dict:
-    """{spec: {cycle: {figure: calibrated residuals}}} of the cars ``tr``, each held out by grouped
-    inner folds (module docstring)."""
+def _inner_folds(tr: pd.DataFrame) -> np.ndarray:
     from benchkit.fleet.analysis import grouped_folds
     from benchkit.fleet.diagnosis import group_codes
 
-    inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
+    return grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
+
+
+def _put_residuals(out: dict, model: FleetModel, te: pd.DataFrame, sel: np.ndarray, name: str) -> None:
+    """The calibrated residuals of the cars ``te`` (rows ``sel``) by specification ``name`` into
+    ``out`` ({cycle: {figure: array}})."""
+    for on, figs in out.items():
+        pred, _ = calibrate_cars(model, te, on, CALIBRATIONS[name].parameter)
+        for f, v in residuals(pred, te).items():
+            figs[f][sel] = v
+
+
+def inner_residuals(tr: pd.DataFrame, exts, specs, estimator: str, cycles=CALIBRATION_CYCLES) -> dict:
+    """{spec: {cycle: {figure: calibrated residuals}}} of the cars ``tr``, each held out by grouped
+    inner folds, every one of ``specs`` with the extensions ``exts``: what the choice of a
+    specification scores (:mod:`benchkit.fleet.calibration_choice`)."""
+    inner = _inner_folds(tr)
     out = {s: {on: {f: np.full(len(tr), np.nan) for f in TARGETS[on]} for on in cycles} for s in specs}
     for j in np.unique(inner):
         te, sel = tr[inner == j], np.flatnonzero(inner == j)
         models = fold_models(tr[inner != j], exts, specs, estimator)
         for s in specs:
-            for on in cycles:
-                pred, _ = calibrate_cars(models[s], te, on, CALIBRATIONS[s].parameter)
-                for f, v in residuals(pred, te).items():
-                    out[s][on][f][sel] = v
+            _put_residuals(out[s], models[s], te, sel, s)
+    return out
+
+
+def nested_residuals(tr: pd.DataFrame, rule, estimator: str, cycles=CALIBRATION_CYCLES) -> dict:
+    """{cycle: {figure: calibrated residuals}} of the cars ``tr`` (an outer fold's training cars),
+    each held out by grouped inner folds, with the extensions and the specification chosen again
+    on each inner fold's training cars by ``rule(train) -> (extensions, specification)``: the rule
+    the outer fold was chosen by. A residual's car took no part in choosing what calibrates it, as
+    the outer fold's cars took none (reusing the outer fold's choice, made on all of ``tr``, would
+    score each inner car with a choice it had a part in: inner residuals slightly optimistic, the
+    interval built from them too narrow)."""
+    inner = _inner_folds(tr)
+    out = {on: {f: np.full(len(tr), np.nan) for f in TARGETS[on]} for on in cycles}
+    for j in np.unique(inner):
+        fit = tr[inner != j]
+        exts, name = rule(fit)
+        _put_residuals(
+            out, fold_models(fit, exts, (name,), estimator)[name], tr[inner == j], np.flatnonzero(inner == j), name
+        )
     return out
 
 
 def calibrated_columns(
-    t: pd.DataFrame, folds: np.ndarray, exts_by_fold: dict, spec_by_fold: dict, estimator: str, cycles, intervals=True
+    t: pd.DataFrame,
+    folds: np.ndarray,
+    exts_by_fold: dict,
+    spec_by_fold: dict,
+    estimator: str,
+    cycles,
+    rule,
+    intervals: bool = True,
 ) -> dict[str, np.ndarray]:
     """Held-out calibrated forecasts (module docstring), per calibration cycle ``on``:
     ``calibrated_<on>_<figure>_mpg``, ``_err_pct``, ``_lo90_mpg`` / ``_hi90_mpg`` (with
-    ``intervals``) and ``calibrated_<on>_factor``."""
+    ``intervals``: from :func:`nested_residuals` by ``rule``, the rule that chose the fold's
+    ``exts_by_fold`` / ``spec_by_fold``) and ``calibrated_<on>_factor``."""
     cols: dict[str, np.ndarray] = {}
 
     def put(name: str, sel: np.ndarray, v) -> None:
@@ -172,9 +212,9 @@ def calibrated_columns(
 
     for k in np.unique(folds):
         tr, te, sel = t[folds != k], t[folds == k], np.flatnonzero(folds == k)
-        exts, name = tuple(exts_by_fold.get(int(k), ())), spec_by_fold[int(k)]
+        exts, name = tuple(exts_by_fold[int(k)]), spec_by_fold[int(k)]
         model = fold_models(tr, exts, (name,), estimator)[name]
-        inner = inner_residuals(tr, exts, (name,), estimator, cycles)[name] if intervals else {}
+        inner = nested_residuals(tr, rule, estimator, cycles) if intervals else {}
         for on in cycles:
             p = f"calibrated_{on}"
             pred, factor = calibrate_cars(model, te, on, CALIBRATIONS[name].parameter)
@@ -197,7 +237,9 @@ def figures(out: pd.DataFrame, prefix: str, on: str) -> dict:
     for f in TARGETS[on]:
         key = f"{prefix}_{on}_{f}"
         e = np.abs(out[f"{key}_err_pct"].to_numpy(float))
-        refused = int(np.count_nonzero(~np.isfinite(e)))  # a factor outside FACTOR_RANGE: no forecast
+        measured = out[MEASURED[f]].notna().to_numpy() if MEASURED[f] in out else np.ones(len(e), bool)
+        # measured but not forecast: a factor outside FACTOR_RANGE (a car without that bag is not one)
+        refused = int(np.count_nonzero(measured & ~np.isfinite(e)))
         e = e[np.isfinite(e)]
         s[f"{key}_refused_cars"] = refused
         if e.size == 0:
@@ -229,6 +271,33 @@ def model_record(out: pd.DataFrame, spec: str, cycles) -> dict:
     return rec
 
 
+def read_calibration_record(rec, key: str = "calibration") -> dict | None:
+    """A model record's ``calibration`` (:func:`model_record`, with the fleet ``model`` and its
+    ``description``) read back and checked; ValueError naming the key at fault (``key``: the
+    record's own, e.g. ``model.calibration``) and what was expected. The record as given (bounds
+    null where unbounded), or None."""
+    from benchkit.fleet.fitted import FleetModel, record_bounds, record_get, record_level, record_object
+
+    if rec is None:
+        return None
+    rec = record_object(rec, key, "the calibration record (an object: specification, level, model, ftp / hwfet)")
+    spec = record_get(rec, "specification", key + ".", f"one of {sorted(CALIBRATIONS)}")
+    if not isinstance(spec, str) or spec not in CALIBRATIONS:
+        raise ValueError(f"key '{key}.specification': expected one of {sorted(CALIBRATIONS)}, found {spec!r}")
+    record_level(rec, key + ".")
+    if not isinstance(rec.get("description", ""), str):
+        raise ValueError(f"key '{key}.description': expected a text, found {rec['description']!r}")
+    FleetModel.from_dict(record_get(rec, "model", key + ".", "the fleet model record"), where=key + ".model.")
+    cycles = [on for on in CALIBRATION_CYCLES if on in rec]
+    if not cycles:
+        raise ValueError(f"key '{key}': expected the bounds of a calibration cycle ({' or '.join(CALIBRATION_CYCLES)})")
+    for on in cycles:
+        figs = record_object(rec[on], f"{key}.{on}", f"an object of bounds, one per figure of {list(TARGETS[on])}")
+        for f in TARGETS[on]:
+            record_bounds(record_get(figs, f, f"{key}.{on}.", "[lower, upper] bounds"), f"{key}.{on}.{f}")
+    return dict(rec)
+
+
 __all__ = [
     "CALIBRATIONS",
     "CALIBRATION_CYCLES",
@@ -241,6 +310,8 @@ __all__ = [
     "fold_models",
     "inner_residuals",
     "model_record",
+    "nested_residuals",
+    "read_calibration_record",
     "residuals",
     "usable_specs",
 ]

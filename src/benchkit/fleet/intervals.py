@@ -32,7 +32,13 @@ CYCLES = (("ftp", "ftp_mpg"), ("hwfet", "hwfet_mpg"))
 
 
 def _inner_residuals(tr: pd.DataFrame, exts: tuple[str, ...], estimator: str) -> dict[str, np.ndarray]:
-    """Held-out residuals of the training cars ``tr`` by grouped inner folds."""
+    """Held-out residuals of the training cars ``tr`` by grouped inner folds.
+
+    The inner folds refit the outer fold's extensions ``exts`` rather than choose them again on
+    their own training cars (as the calibrated intervals do, ``benchkit.fleet.calibration.nested_residuals``):
+    that choice saw the inner held-out cars, so in principle these residuals are slightly
+    optimistic. On the bundled EPA file choosing again changed no figure (measured once: every
+    inner fold chooses the cold start, as every outer fold does), at four times the CPU."""
     from benchkit.fleet.analysis import grouped_folds
 
     inner = grouped_folds(group_codes(tr), INNER_FOLDS, seed=1)
@@ -116,18 +122,17 @@ def interval_record_json(rec: dict) -> dict:
     }
 
 
-def read_interval_record(rec) -> dict | None:
-    """An interval record read back (``ftp`` / ``hwfet``: two bounds, None for an unbounded side)."""
+def read_interval_record(rec, key: str = "interval") -> dict | None:
+    """An interval record read back (``ftp`` / ``hwfet``: two bounds, None for an unbounded side);
+    ValueError naming the key at fault (``key``: the record's own) and what was expected."""
+    from benchkit.fleet.fitted import record_bounds, record_get, record_level, record_object
+
     if rec is None:
         return None
-    if not isinstance(rec, dict) or not 0.0 < float(rec.get("level", 0.0)) < 1.0:
-        raise ValueError("interval: expected a record with a level in (0, 1)")
-    out = dict(rec)
-    for c, side in (("ftp", (-np.inf, np.inf)), ("hwfet", (-np.inf, np.inf))):
-        lo, hi = rec[c]
-        out[c] = [side[0] if lo is None else float(lo), side[1] if hi is None else float(hi)]
-        if not out[c][0] <= out[c][1]:
-            raise ValueError(f"interval: {c} bounds {out[c]} not ordered")
+    out = dict(record_object(rec, key, "an interval record (an object with level, ftp and hwfet)"))
+    out["level"] = record_level(out, key + ".")
+    for c, _ in CYCLES:
+        out[c] = list(record_bounds(record_get(out, c, key + ".", "[lower, upper] bounds"), f"{key}.{c}"))
     return out
 
 
