@@ -1,12 +1,16 @@
 """Benchmark: `benchkit reduce` of the bundled campaign written as MDF4 and as CSV, against the
 bare read of the same files by asammdf and pyarrow, on 1 and 2 processes, beside the previous code.
 
-Usage: python benchmarks/reduce_formats.py [--previous REV] [--workdir /tmp/benchkit-formats] [--json out.json]
+Usage: python benchmarks/reduce_formats.py [--previous REV] [--repeat 3] [--workdir /tmp/benchkit-formats]
+                                           [--json out.json]
 
 ``reduce`` is this tree's ``reduce_campaign``, ``before`` that of benchkit at ``--previous``
 (default ``integ``, extracted by benchmarks/previous.py), each in a fresh subprocess.
 
-Each measurement runs in a fresh subprocess; imports are not timed on either side. The bare MDF4
+Each measurement runs in a fresh subprocess; imports are not timed on either side. As in
+``reduce_speed.py``, the children run as a user's command does, with Python's bytecode cache and
+benchkit's code-index cache written (``PYTHONDONTWRITEBYTECODE`` dropped; one warm-up run of each
+side per format first), and the three modes are interleaved ``--repeat`` times (medians). The bare MDF4
 read opens every file with ``asammdf.MDF`` and takes the run's channels with ``MDF.select``; the
 bare CSV read is ``pyarrow.csv.read_csv`` of every file. On 2 processes the files are spread
 over a process pool of 2 (its start-up is timed, as the reducer's is). Wall time and CPU time
@@ -18,6 +22,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 
 import pandas as pd
 import subprocess
@@ -77,7 +83,9 @@ def main() -> None:
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/benchkit-formats"))
     ap.add_argument("--json", type=Path, default=None, help="Also write the figures to this JSON file.")
     ap.add_argument("--previous", default="integ", help="The git revision to compare with (default: integ).")
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from previous import extract
 
@@ -92,14 +100,22 @@ def main() -> None:
             t0 = time.perf_counter()
             write_campaign(RigConfig.for_truth("paper", file_format=fmt), folder)
             print(f"wrote {folder} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        def child(mode: str, procs: int, out: Path) -> dict:
+            got = subprocess.run([sys.executable, "-c", CHILD, mode, fmt, str(procs), str(folder), str(out), prev_root],
+                                 capture_output=True, text=True, check=True, env=env)
+            return json.loads(got.stdout.strip().splitlines()[-1])
+
+        for mode in ("reduce", "before"):  # warm-up: the caches a user's second command finds
+            child(mode, 1, args.workdir / "processed" / f"warm-up-{fmt}-{mode}")
         for procs in (1, 2):
-            row = {}
-            for mode in ("bare", "reduce", "before"):
-                out = subprocess.run([sys.executable, "-c", CHILD, mode, fmt, str(procs), str(folder),
-                                      str(args.workdir / "processed" / f"{fmt}-{procs}-{mode}"), prev_root],
-                                     capture_output=True, text=True, check=True)
-                got = json.loads(out.stdout.strip().splitlines()[-1])
-                row[mode], row[f"{mode}_cpu"] = got["seconds"], got["cpu_seconds"]
+            row: dict = {}
+            runs: dict[str, list[dict]] = {}
+            for _ in range(args.repeat):
+                for mode in ("bare", "reduce", "before"):
+                    runs.setdefault(mode, []).append(child(mode, procs, args.workdir / "processed" / f"{fmt}-{procs}-{mode}"))
+            for mode, got in runs.items():
+                row[mode] = statistics.median(g["seconds"] for g in got)
+                row[f"{mode}_cpu"] = statistics.median(g["cpu_seconds"] for g in got)
             row["ratio"] = row["reduce"] / row["bare"]
             row["ratio_cpu"] = row["reduce_cpu"] / row["bare_cpu"]
             row["ratio_before"] = row["before"] / row["bare"]
