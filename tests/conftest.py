@@ -47,7 +47,8 @@ def pytest_terminal_summary(terminalreporter):
 #: "The test suite"). Tests marked ``@pytest.mark.slow`` in their files are slow as well.
 SLOW_TESTS = {
     "tests/fleet/test_epa_heldout.py":
-        "58.1 s CPU: the 70 EPA cars forecast and cross-validated, 2 tests",
+        "131 s CPU (the file, with its imports): the 70 EPA cars forecast and cross-validated, the "
+        "calibrated intervals nested in every fold, 3 tests",
     "tests/reduce/test_uncertainty_coverage.py":
         "36.8 s CPU: 30 seeded campaigns reduced (a module fixture), 4 tests",
     "tests/pipeline/test_report.py":
