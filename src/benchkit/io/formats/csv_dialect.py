@@ -157,8 +157,9 @@ def plain_numeric(data: bytes, csv) -> tuple[list[str], np.ndarray] | None:
 
     Returns
     -------
-    tuple of (list of str, numpy.ndarray) or None
-        The header's names and a float64 array, a column per name; None: not plain.
+    plain : tuple or None
+        ``(names, values)``: the header's column names (list of str) and a float64 array, a
+        column per name; None where the file is not plain.
     """
     if csv.delimiter not in ("auto", ",") or csv.decimal_mark == "," or not data.isascii():
         return None
