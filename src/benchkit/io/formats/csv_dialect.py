@@ -166,9 +166,11 @@ def plain_numeric(data: bytes, csv) -> tuple[list[str], np.ndarray] | None:
     if csv.encoding != "auto" and codecs.lookup(csv.encoding).name not in _ASCII_READS_AS_BYTES:
         return None
     nl = data.find(b"\n")
+    if nl < 0:
+        return None
     body = data[nl + 1 :]
     header = data[:nl].decode("ascii").rstrip("\r")
-    if nl < 0 or detect_delimiter(header) != "," or not body.strip() or body.translate(None, _PLAIN_BODY):
+    if detect_delimiter(header) != "," or not body.strip() or body.translate(None, _PLAIN_BODY):
         return None
     names = next(csv_module.reader([header]))
     try:
