@@ -191,20 +191,9 @@ def numeric_channels(
 
 
 def numeric_matrix(path: Path, table: pa.Table, columns: list[str], names) -> np.ndarray:
-    """The named columns as one float64 array, a column each in the order of ``names`` (an
-    all-empty column: NaN); :class:`InputError` naming the first non-numeric value's row and channel."""
-    idx = {c: i for i, c in enumerate(columns)}
-    out = np.empty((table.num_rows, len(names)))
-    for j, name in enumerate(names):
-        col = table.column(idx[name])
-        if pa.types.is_floating(col.type) or pa.types.is_integer(col.type):
-            out[:, j] = col.to_numpy(zero_copy_only=False)
-        elif pa.types.is_null(col.type):
-            out[:, j] = np.nan
-        else:
-            row, bad = first_non_numeric(col)
-            raise InputError(path, f"non-numeric value '{bad}' (expected a number)", row=row, channel=name)
-    return out
+    """:func:`numeric_channels` of ``names`` as one float64 array, a column each in their order."""
+    data = numeric_channels(path, table, columns, names)
+    return np.column_stack([data[name] for name in names])
 
 
 def validate_table(path: Path, table: pa.Table, kind: str, sample_rate_hz: float, duration_s: float) -> RunLog:
