@@ -18,7 +18,7 @@ from pathlib import Path
 from benchkit.io.campaign_meta import read_campaign_meta
 from benchkit.io.errors import InputError
 from benchkit.io.formats.text import GUESSED_NOTE
-from benchkit.provenance import reduction_record
+from benchkit.provenance import file_sha256, reduction_record
 from benchkit.reduce.gate import MAX_EXCLUDED_PCT, gate_failures, refusal
 from benchkit.reduce.judge import Reduction, judge
 from benchkit.reduce.outputs import REDUCTION_SET, coverage, flag_counts, raw_hash, runs_table, write_outputs
@@ -185,7 +185,7 @@ def _digests(folder: Path, names: tuple[str, ...]) -> dict[str, str]:
     out = {}
     for name in names:
         try:
-            out[name] = hashlib.sha256((folder / name).read_bytes()).hexdigest()
+            out[name] = file_sha256(folder / name)
         except OSError:
             continue
     return out
