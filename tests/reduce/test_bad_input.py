@@ -197,6 +197,15 @@ def test_bad_runs_csv_row(small_campaign, reduce_one):
     _rest_reduced(res)
 
 
+def test_runs_csv_with_a_column_named_twice(small_campaign, reduce_one):
+    path = small_campaign / "runs.csv"
+    lines = path.read_text().splitlines()
+    lines[0] += ", ratio"  # " ratio" is read as "ratio": two columns would claim the set ratio
+    path.write_text("\n".join([lines[0]] + [ln + ",2.0" for ln in lines[1:]]) + "\n")
+    res = reduce_one(small_campaign)
+    assert res.error is not None and "runs.csv" in res.error and "'ratio' twice" in res.error
+
+
 def test_missing_campaign_json(tmp_path, small_master, reduce_one):
     import shutil
 

@@ -104,7 +104,9 @@ def finite_or_nan(df: "pd.DataFrame", rows: Any = None) -> "pd.DataFrame":
     mask = np.ones(len(df), dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
     for c in df.columns:
         if pd.api.types.is_float_dtype(df[c]):
-            df[c] = df[c].where(~mask | np.isfinite(df[c]) | df[c].isna(), np.nan)
+            hit = mask & np.isinf(df[c].to_numpy(dtype=float, na_value=np.nan))
+            if hit.any():  # (a column without one is left as it is)
+                df[c] = df[c].where(~hit, np.nan)
     return df
 
 

@@ -8,7 +8,9 @@ detected from the file itself (a campaign's ``csv`` delimiter is that of its run
 
 from __future__ import annotations
 
+import csv
 import io
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,6 +70,13 @@ def read_run_index(folder: str | Path, encoding: str = text_encoding.AUTO) -> Ru
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(path, f"not a readable CSV table: {str(exc).strip()}") from None
     df.columns = [c.strip() for c in df.columns]
+    header = [c.strip() for c in next(csv.reader(lines[:1], delimiter=delimiter), [])]
+    twice = sorted({c for c in header if c and header.count(c) > 1})  # (read_csv renames a repeat to "c.1")
+    if twice:
+        raise InputError(
+            path, f"the header names the column '{twice[0]}' twice (after trimming spaces): which one holds the "
+            "values cannot be told", channel=twice[0],
+        )  # fmt: skip
     for col in ("file", "kind", "repeat"):
         if col not in df.columns:
             raise InputError(path, f"required column '{col}' is missing; found {list(df.columns)}", channel=col)
@@ -75,7 +84,8 @@ def read_run_index(folder: str | Path, encoding: str = text_encoding.AUTO) -> Ru
         if col not in df.columns:
             df[col] = ""
     good, refused = [], []
-    for k, rec in enumerate(df.to_dict("records"), start=1):
+    columns = {c: df[c].tolist() for c in df.columns}  # (not to_dict: it iterates Arrow strings cell by cell)
+    for k, rec in enumerate((dict(zip(columns, values)) for values in zip(*columns.values())), start=1):
         try:
             good.append(_parse_row(rec, k, mark))
         except ValueError as exc:
@@ -98,7 +108,7 @@ def _num(rec: dict, col: str, required: bool, mark: str = ".") -> float:
         v = float(s)
     except ValueError:
         raise ValueError(f"'{col}' = '{s}' is not a number") from None
-    if not np.isfinite(v) or v < 0:
+    if not math.isfinite(v) or v < 0:
         raise ValueError(f"'{col}' = '{s}' must be a finite non-negative number")
     check_range(col, v, RUN_INDEX_RANGES)
     return v

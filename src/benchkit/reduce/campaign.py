@@ -99,7 +99,7 @@ def _summarise(res: CampaignResult, c: Campaign, runs, red: Reduction) -> None:
     res.failures = red.failures
     res.output_equipment_source = red.out.source
     res.warnings += red.warnings + list(c.index.notes)
-    guessed = runs.loc[runs["flags"].str.contains(GUESSED_NOTE, regex=False), "file"].tolist()
+    guessed = [f for f, flags in zip(runs["file"].tolist(), runs["flags"].tolist()) if GUESSED_NOTE in flags]
     if guessed:
         res.warnings.append(
             f"{len(guessed)} CSV log(s) are not UTF-8 and were read as Windows-1252 (cp1252), e.g. {guessed[0]}; "

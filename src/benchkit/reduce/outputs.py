@@ -41,7 +41,7 @@ def runs_table(runs: pd.DataFrame, cvt_all: pd.DataFrame, refused: list[dict], c
     for c in ("n_samples", "repeat"):
         runs[c] = runs[c].astype("Int64")
     for c in ("flags", "reason", "sha256", "kind", "status"):
-        runs[c] = runs[c].astype(object).where(runs[c].notna(), "").astype(str)
+        runs[c] = runs[c].astype(object).fillna("").astype(str)
     return runs
 
 
@@ -74,9 +74,9 @@ def raw_hash(folder: Path, runs: pd.DataFrame) -> str:
     for name in ("campaign.json", "runs.csv"):
         p = folder / name
         h.update(name.encode() + b"\0" + hashlib.sha256(p.read_bytes()).hexdigest().encode() + b"\n")
-    read = runs[runs["sha256"] != ""]
-    for f, s in sorted(zip(read["file"], read["sha256"])):
-        h.update(f"{f}\0{s}\n".encode())
+    for f, s in sorted(zip(runs["file"].tolist(), runs["sha256"].tolist())):
+        if s:  # a run that was read
+            h.update(f"{f}\0{s}\n".encode())
     return h.hexdigest()
 
 

@@ -153,7 +153,7 @@ def refuse_duplicates(rows: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
     files: dict[str, int] = {}
     columns = {c: rows[c].tolist() for c in rows.columns}  # (a column's tolist: no per-cell dispatch)
     for rec in (dict(zip(columns, values)) for values in zip(*columns.values())):
-        key = tuple("" if (isinstance(rec[k], float) and np.isnan(rec[k])) else rec[k] for k in keys)
+        key = tuple("" if rec[k] != rec[k] else rec[k] for k in keys)  # (NaN: the one value unequal to itself)
         if rec["file"] in files:
             why = f"the same file is already listed in row {files[rec['file']]}"
         elif key in first_of:
