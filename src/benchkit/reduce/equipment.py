@@ -16,6 +16,7 @@ import pandas as pd
 from scipy.stats import f as f_dist
 
 from benchkit.io.errors import InputError
+from benchkit.reduce.grouping import sorted_by
 
 #: Eq. 37 and Eq. 38, argument n_p (CVT input speed) as printed
 PAPER_CURVES = ((2.8035, 7e-5), (1.4704, 5e-5))
@@ -126,19 +127,18 @@ def fit_output_equipment(runs: pd.DataFrame, campaign_path: str) -> OutputEquipm
             "output-equipment loss (output_torque_nm) must be positive to fit T = a exp(b n) (Eq. 37-38)",
             channel="output_torque_nm",
         )
-    stats = (
-        runs.assign(loss=loss)
-        .groupby("set_output_speed_rpm")
-        .agg(
-            speed_rpm=("output_speed_rpm", "mean"),
-            mean_nm=("loss", "mean"),
-            min_nm=("loss", "min"),
-            max_nm=("loss", "max"),
-            std_nm=("loss", "std"),
-            n=("loss", "size"),
-        )
-        .reset_index()
-    )
+    g = runs.groupby("set_output_speed_rpm")
+    t = g["output_torque_nm"]  # the loss
+    stats = pd.DataFrame(
+        {
+            "speed_rpm": g["output_speed_rpm"].mean(),
+            "mean_nm": t.mean(),
+            "min_nm": t.min(),
+            "max_nm": t.max(),
+            "std_nm": t.std(),
+            "n": t.size(),
+        }
+    ).reset_index()
     if len(stats) < 2:
         raise InputError(
             campaign_path,
@@ -275,22 +275,15 @@ class InputEquipmentLoss:
 
 def input_equipment_from_runs(runs: pd.DataFrame) -> InputEquipmentLoss:
     """Mean input-equipment loss per set speed from used ``input_equipment`` runs."""
-    g = (
-        runs.groupby("set_input_speed_rpm")
-        .agg(
-            speed=("input_speed_rpm", "mean"),
-            loss=("input_torque_nm", "mean"),
-            std=("input_torque_nm", "std"),
-            n=("input_torque_nm", "size"),
-        )
-        .reset_index()
-        .sort_values("speed")
-    )
+    g = runs.groupby("set_input_speed_rpm")
+    t = g["input_torque_nm"]
+    speed = g["input_speed_rpm"].mean().to_numpy(float)
+    order = sorted_by(speed)
     return InputEquipmentLoss(
-        g["speed"].to_numpy(float),
-        g["loss"].to_numpy(float),
-        g["std"].to_numpy(float),
-        g["n"].to_numpy(int),
+        speed[order],
+        t.mean().to_numpy(float)[order],
+        t.std().to_numpy(float)[order],
+        t.size().to_numpy(int)[order],
         source="runs",
     )
 

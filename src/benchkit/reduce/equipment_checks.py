@@ -56,11 +56,12 @@ def _zero_accuracy(sensors: dict, channel: str) -> float:
 
 def run_problems(runs: pd.DataFrame, sensors: dict, ranges: dict[str, float]) -> pd.Series:
     """Rules 1 and 2 for the used equipment runs of ``runs``: a reason per run, "" where fine."""
-    reasons = pd.Series("", index=runs.index, dtype=object)
+    reasons = [""] * len(runs)
+    kinds = runs["kind"].to_numpy()
     for kind, (ch, _) in LOSS_CHANNEL.items():
-        sub = runs[runs["kind"] == kind]
+        rows = np.flatnonzero(kinds == kind)
         zero = _zero_accuracy(sensors, ch)
-        for i, loss in zip(sub.index, sub[ch].to_numpy(float)):
+        for i, loss in zip(rows, runs[ch].to_numpy(float)[rows]):
             if loss < -zero:
                 reasons[i] = (
                     f"{kind} loss {ch} = {loss:.4g} N·m is negative (beyond the sensor's zero accuracy {zero:.2g} "
@@ -72,13 +73,13 @@ def run_problems(runs: pd.DataFrame, sensors: dict, ranges: dict[str, float]) ->
                     f"{kind} loss {ch} = {loss:.4g} N·m is beyond the rig's stated range ({ranges[kind]:g} N·m, "
                     f"campaign.json equipment_loss_range_nm.{kind}): a unit or scale error?"
                 )
-    return reasons
+    return pd.Series(reasons, index=runs.index, dtype=object)
 
 
 def _falls(sub: pd.DataFrame, kind: str) -> str | None:
     ch, set_col = LOSS_CHANNEL[kind]
     g = sub.groupby(set_col)[ch]
-    stats = g.agg(["mean", "std", "size"]).sort_index()
+    stats = pd.DataFrame({"mean": g.mean(), "std": g.std(), "size": g.size()})
     dof = np.where(stats["size"] > 1, stats["size"] - 1.0, 0.0)
     if len(stats) < 2 or dof.sum() == 0:
         return None
@@ -101,16 +102,17 @@ def _falls(sub: pd.DataFrame, kind: str) -> str | None:
 def campaign_problems(runs: pd.DataFrame) -> list[str]:
     """Rules 3 and 4 over every listed equipment run of ``runs`` (``status`` used or excluded)."""
     out = []
-    for kind in LOSS_CHANNEL:
-        listed = runs[runs["kind"] == kind]
-        used = listed[listed["status"] == "used"]
-        if len(listed) and used.empty:
+    kinds, status = runs["kind"].to_numpy(), runs["status"].to_numpy()
+    for kind, (ch, set_col) in LOSS_CHANNEL.items():
+        listed = np.flatnonzero(kinds == kind)
+        used = listed[status[listed] == "used"]
+        if len(listed) and not len(used):
             out.append(
-                f"every one of the {len(listed)} {kind} runs was excluded (first: {listed['file'].iloc[0]}: "
-                f"{listed['reason'].iloc[0]}): the CVT points cannot be corrected for that loss"
+                f"every one of the {len(listed)} {kind} runs was excluded (first: {runs['file'].iloc[listed[0]]}: "
+                f"{runs['reason'].iloc[listed[0]]}): the CVT points cannot be corrected for that loss"
             )
             continue
-        fall = _falls(used, kind) if len(used) else None
+        fall = _falls(runs[[set_col, ch, "file"]].iloc[used], kind) if len(used) else None
         if fall:
             out.append(fall)
     return out

@@ -27,6 +27,7 @@ from benchkit.reduce.equipment import (
     no_input_equipment,
     paper_output_equipment,
 )
+from benchkit.reduce.grouping import group_rows
 from benchkit.reduce.physics import campaign_failures
 from benchkit.reduce.plausibility import NEGATIVE_LOSS, cvt_problems
 from benchkit.reduce.points import POINT_KEYS, cvt_run_losses, outlier_bounds, point_id, point_table
@@ -49,38 +50,43 @@ class Reduction:
     warnings: list[str] = field(default_factory=list)
 
 
-def exclude(runs: pd.DataFrame, files: pd.Series, reasons: pd.Series, flag: str | None = None) -> None:
-    """Mark the runs named in ``files`` whose reason is non-empty as excluded (in place)."""
-    why = {f: r for f, r in zip(files, reasons) if r}
+def exclude(runs: pd.DataFrame, files: pd.Series, reasons: pd.Series, flag: str | None = None) -> bool:
+    """Mark the runs named in ``files`` whose reason is non-empty as excluded (in place); whether any was."""
+    why = {f: r for f, r in zip(files.tolist(), reasons.tolist()) if r}
+    if not why:
+        return False
     hit = runs["file"].isin(why.keys()).to_numpy() & (runs["status"] == "used").to_numpy()
     if not hit.any():
-        return
+        return False
     runs.loc[hit, "status"] = "excluded"
     runs.loc[hit, "reason"] = runs.loc[hit, "file"].map(why)
     if flag:
         runs.loc[hit, "flags"] = (runs.loc[hit, "flags"].fillna("") + "," + flag).str.strip(",")
+    return True
 
 
 def _flag_points(points: pd.DataFrame, runs: pd.DataFrame, flag: str) -> None:
     """Add ``flag`` to the points of ``runs`` (in place)."""
+    if runs.empty:
+        return
     ids = {point_id(*k) for k in runs[POINT_KEYS].itertuples(index=False)}
     hit = points["point_id"].isin(ids)
     points.loc[hit, "flags"] = (points.loc[hit, "flags"] + "," + flag).str.strip(",")
 
 
 def _used(runs: pd.DataFrame, kind: str | None = None) -> pd.DataFrame:
-    m = runs["status"] == "used"
-    return runs[m if kind is None else m & (runs["kind"] == kind)]
+    m = (runs["status"] == "used").to_numpy()
+    return runs[m if kind is None else m & (runs["kind"] == kind).to_numpy()]
 
 
 def _equipment(
-    c: Campaign, runs: pd.DataFrame, red_warnings: list[str]
+    c: Campaign, runs: pd.DataFrame, ie: pd.DataFrame, oe: pd.DataFrame, red_warnings: list[str]
 ) -> tuple[InputEquipmentLoss, OutputEquipmentLoss]:
-    ie = _used(runs, "input_equipment")
+    """The equipment losses from the used equipment runs ``ie`` and ``oe`` of ``runs``, else from
+    ``campaign.json`` or the paper."""
     inp = input_equipment_from_runs(ie) if len(ie) else no_input_equipment()
     if inp.source == "none" and not (runs["kind"] == "input_equipment").any():
         red_warnings.append("no input_equipment runs: the input-equipment loss is taken as 0 N·m")
-    oe = _used(runs, "output_equipment")
     if len(oe):
         return inp, fit_output_equipment(oe, str(c.folder))
     spec = c.meta.output_equipment_loss
@@ -109,8 +115,10 @@ def _outlier_reasons(cvt: pd.DataFrame, k: float, i0: float) -> np.ndarray:
 
 
 def _points(c: Campaign, runs: pd.DataFrame, stats: pd.DataFrame, inp: InputEquipmentLoss) -> pd.DataFrame:
-    planned = runs[runs["kind"] == "cvt"].groupby(POINT_KEYS).size()
-    expected = int(planned.mode().iloc[0]) if len(planned) else 0
+    cvt = runs[(runs["kind"] == "cvt").to_numpy()]
+    planned = [len(g) for g in group_rows(*(cvt[k].to_numpy(float) for k in POINT_KEYS))]  # runs per point
+    sizes, count = np.unique(planned, return_counts=True)
+    expected = int(sizes[np.argmax(count)]) if len(planned) else 0  # the most common, the smallest of a tie
     if stats.empty:
         return pd.DataFrame(columns=POINT_COLUMN_NAMES)
     p = point_table(stats, c.id, expected, inp, c.meta.sensors, c.meta.final_drive_ratio)
@@ -147,19 +155,19 @@ def judge(c: Campaign, runs: pd.DataFrame, outlier_k: float) -> Reduction:
     """The checks of the module docstring on ``runs`` (marked in place); :class:`InputError` where an
     equipment curve cannot be fitted."""
     i0, sensors = c.meta.final_drive_ratio, c.meta.sensors
-    u0 = _used(runs)
+    u = u0 = _used(runs)
     off_set = setpoint_problems(u0)
-    exclude(runs, u0["file"], off_set)
-    u = _used(runs)
+    if exclude(runs, u0["file"], off_set):
+        u = _used(runs)
     exclude(runs, u["file"], equipment_checks.run_problems(u, sensors, c.equipment_ranges))
     failures = equipment_checks.campaign_problems(runs)
     warnings: list[str] = []
-    inp, out = _equipment(c, runs, warnings)
+    ie, oe = _used(runs, "input_equipment"), _used(runs, "output_equipment")
+    inp, out = _equipment(c, runs, ie, oe, warnings)
     with np.errstate(all="ignore"):
         cvt_all = cvt_run_losses(_used(runs, "cvt"), i0, inp, out)
     bad = cvt_problems(cvt_all, i0, sensors)
     physical = cvt_all[(bad == "") | bad.str.startswith(NEGATIVE_LOSS)]
-    ie, oe = _used(runs, "input_equipment"), _used(runs, "output_equipment")
     failures += campaign_failures(physical, ie, oe, i0, c.min_incremental_efficiency)
     exclude(runs, cvt_all["file"], bad)
     cvt = cvt_all[bad == ""].copy()
@@ -169,6 +177,8 @@ def judge(c: Campaign, runs: pd.DataFrame, outlier_k: float) -> Reduction:
     points, _ = _surface(c, runs, cvt[~outlier], inp, warnings)
     if len(points):
         _flag_points(points, cvt[outlier], "outlier_repeat")
-        implausible = set(u0.loc[off_set != "", "file"]) | set(cvt_all.loc[bad != "", "file"])
-        _flag_points(points, runs[runs["file"].isin(implausible) & (runs["kind"] == "cvt")], "implausible_repeat")
+        implausible = set(u0.loc[(off_set != "").to_numpy(), "file"]) | set(cvt_all.loc[(bad != "").to_numpy(), "file"])
+        if implausible:
+            cvt_implausible = runs["file"].isin(implausible) & (runs["kind"] == "cvt")
+            _flag_points(points, runs[cvt_implausible], "implausible_repeat")
     return Reduction(runs, cvt_all, points, inp, out, failures, warnings)

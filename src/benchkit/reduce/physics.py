@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.reduce.causes import NM_PER_LBFFT
+from benchkit.reduce.grouping import group_rows
 
 #: the smallest median incremental efficiency accepted for a mechanical transmission [-]
 MIN_INCREMENTAL_EFFICIENCY = 0.75
@@ -47,22 +48,34 @@ def theil_sen(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
 
 def sweeps(cvt: pd.DataFrame, i0: float) -> pd.DataFrame:
     """One row per torque sweep: ratio, speed, eta_inc, L0 [N·m] and L0's standard error."""
+    ratio, speed, set_t, t_all, y_all, gears = (
+        cvt[c].to_numpy(float)
+        for c in (
+            "set_ratio",
+            "set_input_speed_rpm",
+            "set_input_torque_nm",
+            "cvt_input_torque_nm",
+            "torque_loss_nm",
+            "ratio_measured",
+        )
+    )
     rows = []
-    for (r, n), g in cvt.groupby(["set_ratio", "set_input_speed_rpm"]):
-        t, y = g["cvt_input_torque_nm"].to_numpy(float), g["torque_loss_nm"].to_numpy(float)
+    for g in group_rows(ratio, speed):
+        t, y = t_all[g], y_all[g]
         ok = np.isfinite(t) & np.isfinite(y)
         t, y = t[ok], y[ok]
-        if g.loc[ok, "set_input_torque_nm"].nunique() < 3:
+        torques = set_t[g][ok]
+        if len(np.unique(torques[~np.isnan(torques)])) < 3:
             continue
         slope, icpt = theil_sen(t, y)
         resid = y - icpt - slope * t
         s = 1.4826 * float(np.median(np.abs(resid - np.median(resid))))
         se = s * np.sqrt(1.0 / len(t) + t.mean() ** 2 / max(np.sum((t - t.mean()) ** 2), 1e-12))
-        gear = float(np.nanmean(g["ratio_measured"])) * i0
+        gear = float(np.nanmean(gears[g])) * i0
         rows.append(
             {
-                "set_ratio": r,
-                "set_input_speed_rpm": n,
+                "set_ratio": ratio[g[0]],
+                "set_input_speed_rpm": speed[g[0]],
                 "gear": gear,
                 "eta_inc": 1.0 - slope,
                 "l0_nm": icpt,

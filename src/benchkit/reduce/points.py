@@ -17,6 +17,7 @@ import pandas as pd
 from scipy import stats
 
 from benchkit.reduce.equipment import InputEquipmentLoss, OutputEquipmentLoss
+from benchkit.reduce.grouping import group_rows
 
 POINT_KEYS = ["set_ratio", "set_input_speed_rpm", "set_input_torque_nm"]
 #: coverage factor of the expanded uncertainty (about 95 % for a normal distribution)
@@ -30,16 +31,14 @@ def point_id(ratio: float, speed_rpm: float, torque_nm: float) -> str:
 
 def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: OutputEquipmentLoss) -> pd.DataFrame:
     """Add Eq. 39-42 columns to used ``cvt`` runs (window means in ``runs``)."""
-    r = runs.copy()
-    n_in, n_out = r["input_speed_rpm"].to_numpy(), r["output_speed_rpm"].to_numpy()
+    n_in, n_out = runs["input_speed_rpm"].to_numpy(), runs["output_speed_rpm"].to_numpy()
     ratio = n_in / (n_out * i0)  # measured ratio, docs/paper-readings.md (Eq. 42)
     t_inc_loss = inp(n_in)
-    t_h_in = r["input_torque_nm"].to_numpy() - t_inc_loss  # Eq. 40
+    t_h_in = runs["input_torque_nm"].to_numpy() - t_inc_loss  # Eq. 40
     eq_speed = n_out if out.speed == "output" else n_in
     low, central, high = out.evaluate(eq_speed)
-    t_dc = r["output_torque_nm"].to_numpy()
-    r["ratio_measured"] = ratio
-    r["input_equipment_loss_nm"] = t_inc_loss
+    t_dc = runs["output_torque_nm"].to_numpy()
+    r: dict = {"ratio_measured": ratio, "input_equipment_loss_nm": t_inc_loss}
     r["output_equipment_loss_low_nm"], r["output_equipment_loss_nm"], r["output_equipment_loss_high_nm"] = (
         low,
         central,
@@ -64,7 +63,10 @@ def cvt_run_losses(runs: pd.DataFrame, i0: float, inp: InputEquipmentLoss, out: 
         r["output_equipment_extrapolated"] = (eq_speed < lo - span) | (eq_speed > hi + span)
     else:
         r["output_equipment_extrapolated"] = False
-    return r
+    if runs.columns.intersection(list(r)).empty:
+        # the new columns made a table once and joined (a column added to a table one by one costs more)
+        return pd.concat([runs, pd.DataFrame(r, index=runs.index)], axis=1)
+    return runs.assign(**r)  # columns of these names replaced where they stand
 
 
 def sensor_uncertainty(sensors: dict, cvt_input_torque_nm, gear_ratio, efficiency):
@@ -114,20 +116,30 @@ def outlier_bounds(cvt: pd.DataFrame, k: float) -> tuple[pd.Series, pd.Series]:
     same nominal ratio (a median, so one outlier cannot inflate it much), or of the same ratio and
     set speed where that is larger and the speed has 3 points or more: the repeat scatter grows with
     speed (the spin loss moves with each run's oil temperature)."""
-    g = cvt.groupby(POINT_KEYS)["torque_loss_nm"]
-    med = g.transform("median")
-    sd = g.transform("std")
-    per_point = cvt.assign(sd=sd).drop_duplicates(POINT_KEYS)
-    by_speed = per_point.groupby(["set_ratio", "set_input_speed_rpm"])["sd"].agg(["median", "count"])
-    by_ratio = per_point.groupby("set_ratio")["sd"].median()
-    key = pd.MultiIndex.from_frame(cvt[["set_ratio", "set_input_speed_rpm"]])
-    speed_sd = by_speed["median"].reindex(key).to_numpy()
-    enough = by_speed["count"].reindex(key).to_numpy() >= 3
-    ratio_sd = by_ratio.reindex(cvt["set_ratio"]).to_numpy()
-    pooled = pd.Series(np.where(enough, np.fmax(speed_sd, ratio_sd), ratio_sd), index=cvt.index)
+    loss = cvt["torque_loss_nm"].to_numpy(float)
+    ratio, speed, torque = (cvt[c].to_numpy(float) for c in POINT_KEYS)
+    points = group_rows(ratio, speed, torque)  # in groupby's order, as the std below
+    sd = cvt.groupby(POINT_KEYS)["torque_loss_nm"].std().to_numpy(float)
+    med, size = np.full(len(loss), np.nan), np.zeros(len(loss))
+    for rows in points:
+        med[rows], size[rows] = _median(loss[rows]), len(rows)
+    first = np.array([rows[0] for rows in points], dtype=int)
+    speed_sd, speed_n, ratio_sd = np.full(len(loss), np.nan), np.zeros(len(loss)), np.full(len(loss), np.nan)
+    for sweep in group_rows(ratio[first], speed[first]):
+        runs = np.concatenate([points[i] for i in sweep])
+        speed_sd[runs], speed_n[runs] = _median(sd[sweep]), np.count_nonzero(~np.isnan(sd[sweep]))
+    for same in group_rows(ratio[first]):
+        ratio_sd[np.concatenate([points[i] for i in same])] = _median(sd[same])
+    pooled = np.where(speed_n >= 3, np.fmax(speed_sd, ratio_sd), ratio_sd)
     floor = 0.02  # [N·m] below this a deviation is not worth a flag whatever the noise
-    limit = np.maximum(k * pooled, floor).where(g.transform("size") >= 3, np.inf)
-    return med, limit
+    limit = np.where(size >= 3, np.maximum(k * pooled, floor), np.inf)
+    return pd.Series(med, index=cvt.index, name="torque_loss_nm"), pd.Series(limit, index=cvt.index)
+
+
+def _median(v: np.ndarray) -> float:
+    """The median of the non-NaN values of ``v`` (NaN where there are none), as pandas takes it."""
+    v = v[~np.isnan(v)]
+    return float(np.median(v)) if v.size else np.nan
 
 
 def flag_outliers(cvt: pd.DataFrame, k: float) -> pd.Series:
@@ -136,7 +148,7 @@ def flag_outliers(cvt: pd.DataFrame, k: float) -> pd.Series:
     return (cvt["torque_loss_nm"] - med).abs() > limit
 
 
-def _pooled_std(points: pd.DataFrame, s: np.ndarray, n: np.ndarray) -> np.ndarray:
+def _pooled_std(points: dict, s: np.ndarray, n: np.ndarray) -> np.ndarray:
     """Pooled standard deviation of one repeat, per (nominal ratio, set input speed) (GUM 4.2.4).
 
     The repeat scatter comes from the output equipment's run-to-run fluctuation and sensor noise,
@@ -145,9 +157,10 @@ def _pooled_std(points: pd.DataFrame, s: np.ndarray, n: np.ndarray) -> np.ndarra
     point's own s has n - 1 = 2, with which k = 2 would cover about 82 %, not 95 %.
     """
     dof = np.where((n > 1) & np.isfinite(s), n - 1.0, 0.0)
-    key = [points["set_ratio"].to_numpy(), points["set_input_speed_rpm"].to_numpy()]
-    frame = pd.DataFrame({"ss": dof * np.nan_to_num(s) ** 2, "dof": dof})
-    sums = frame.groupby(key)[["ss", "dof"]].transform("sum")
+    frame = pd.DataFrame(
+        {"r": points["set_ratio"], "n": points["set_input_speed_rpm"], "ss": dof * np.nan_to_num(s) ** 2, "dof": dof}
+    )
+    sums = frame.groupby(["r", "n"])[["ss", "dof"]].transform("sum")
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.sqrt(np.where(sums["dof"] > 0, sums["ss"] / sums["dof"], np.nan))
 
@@ -179,43 +192,47 @@ def point_table(
 ) -> pd.DataFrame:
     """Statistics of the repeats per point, uncertainty parts, and point flags."""
     g = cvt.groupby(POINT_KEYS, sort=True)
-    mean = g.mean(numeric_only=True)
-    std = g.std(numeric_only=True)
+    mean = g[[*_MEAN_COLUMNS, "output_equipment_u_input_nm"]].mean()
+    std = g[["ratio_measured", "torque_loss_nm", "efficiency"]].std()
     n = g.size().to_numpy()
-    p = mean.index.to_frame(index=False)
-    p.insert(0, "campaign", campaign)
-    p.insert(1, "point_id", [point_id(r, s, t) for r, s, t in mean.index])
+    keys = mean.index.to_frame(index=False)
+    # the columns gathered first and made a table once (a column added to a table one by one costs more)
+    p: dict = {"campaign": campaign, "point_id": [point_id(r, s, t) for r, s, t in mean.index]}
+    p.update({k: keys[k].to_numpy() for k in POINT_KEYS})
     p["n_repeats"] = n
     p["n_repeats_expected"] = expected_repeats
+    means = dict(zip(mean.columns, mean.to_numpy().T))  # one float block: its columns, taken at once
+    stds = dict(zip(std.columns, std.to_numpy().T))
     for c in _MEAN_COLUMNS:
-        p[c] = mean[c].to_numpy()
-    p["ratio_measured_std"] = std["ratio_measured"].to_numpy()
+        p[c] = means[c]
+    p["ratio_measured_std"] = stds["ratio_measured"]
     p["oil_temp_min_c"] = g["oil_temp_min_c"].min().to_numpy()
     p["oil_temp_max_c"] = g["oil_temp_max_c"].max().to_numpy()
     half = _t95(n) / np.sqrt(n)
     for name, unit in (("torque_loss", "_nm"), ("efficiency", "")):
-        s = std[name + unit].to_numpy()
+        s = stds[name + unit]
         p[f"{name}_std{unit}"] = s
         p[f"{name}_ci95_low{unit}"] = p[name + unit] - half * s
         p[f"{name}_ci95_high{unit}"] = p[name + unit] + half * s
-    _budget(p, std["torque_loss_nm"].to_numpy(), mean["output_equipment_u_input_nm"].to_numpy(), inp, sensors, i0)
-    p["flags"] = _point_flags(p, g, expected_repeats, inp, sensors)
-    return p
+    _budget(p, stds["torque_loss_nm"], means["output_equipment_u_input_nm"], inp, sensors, i0)
+    p["flags"] = _point_flags(p, cvt, g.ngroup().to_numpy(), expected_repeats, inp, sensors)
+    return pd.DataFrame(p, index=pd.RangeIndex(len(n)))
 
 
-def _budget(p: pd.DataFrame, s_loss: np.ndarray, u_eq_fit: np.ndarray, inp, sensors: dict, i0: float) -> None:
-    """The uncertainty parts and their combination (``docs/reduction.md`` §5), added to ``p`` in place."""
-    n = p["n_repeats"].to_numpy()
+def _budget(p: dict, s_loss: np.ndarray, u_eq_fit: np.ndarray, inp, sensors: dict, i0: float) -> None:
+    """The uncertainty parts and their combination (``docs/reduction.md`` §5), added to the point
+    columns ``p`` (name -> array) in place."""
+    n = p["n_repeats"]
     u_rep = np.where(n > 1, _pooled_std(p, s_loss, n) / np.sqrt(n), np.nan)
     # output equipment: measured by the campaign, its loss is the central curve, uncertain by that
     # curve's fit (shared by the repeats, so not divided by sqrt n); a run's own fluctuation about
     # it is in the repeat scatter already. Not measured: anywhere between the bounds (rectangular).
-    u_eq_bounds = (p["torque_loss_upper_nm"] - p["torque_loss_lower_nm"]).to_numpy() / (2 * np.sqrt(3.0))
+    u_eq_bounds = (p["torque_loss_upper_nm"] - p["torque_loss_lower_nm"]) / (2 * np.sqrt(3.0))
     u_eq = np.where(np.isfinite(u_eq_fit), u_eq_fit, u_eq_bounds)
-    u_in = inp.standard_uncertainty(p["input_speed_rpm"].to_numpy())
-    t_in = p["cvt_input_torque_nm"].to_numpy()
-    eff = p["efficiency"].to_numpy()
-    u_sens, u_eff_sens = sensor_uncertainty(sensors, t_in, p["ratio_measured"].to_numpy() * i0, eff)
+    u_in = inp.standard_uncertainty(p["input_speed_rpm"])
+    t_in = p["cvt_input_torque_nm"]
+    eff = p["efficiency"]
+    u_sens, u_eff_sens = sensor_uncertainty(sensors, t_in, p["ratio_measured"] * i0, eff)
     # the bounds cover the equipment loss; the mean itself is uncertain by its repeatability, the
     # input-equipment loss it used and the sensors' calibration, so the u95 bounds add those (k = 2)
     # outside each bound
@@ -238,36 +255,49 @@ def _budget(p: pd.DataFrame, s_loss: np.ndarray, u_eq_fit: np.ndarray, inp, sens
     u_eff_eq = np.where(
         np.isfinite(u_eq_fit),
         u_eq / t_in,  # Eq. 42: eta = 1 - L / T_H,in
-        (p["efficiency_upper"] - p["efficiency_lower"]).to_numpy() / (2 * np.sqrt(3.0)),
+        (p["efficiency_upper"] - p["efficiency_lower"]) / (2 * np.sqrt(3.0)),
     )
     u_eff_c = np.sqrt(np.nan_to_num(u_eff_rep) ** 2 + u_eff_eq**2 + (eff * u_in / t_in) ** 2 + u_eff_sens**2)
     p["efficiency_u_combined"] = u_eff_c
     p["efficiency_u95"] = COVERAGE_K * u_eff_c
 
 
-def _point_flags(p: pd.DataFrame, g, expected_repeats: int, inp, sensors: dict) -> list[str]:
-    """The comma-separated flags of each point (``benchkit.reduce.schema.POINT_FLAGS``)."""
-    n = p["n_repeats"].to_numpy()
-    run_flags = g["flags"].agg(lambda s: set(",".join(s).split(",")) - {""}).tolist()
-    anyof = {c: g[c].any().to_numpy() for c in ("input_equipment_extrapolated", "output_equipment_extrapolated")}
+def _point_flags(
+    p: pd.DataFrame, cvt: pd.DataFrame, point: np.ndarray, expected_repeats: int, inp, sensors: dict
+) -> list[str]:
+    """The comma-separated flags of each point (``benchkit.reduce.schema.POINT_FLAGS``) of the point
+    columns ``p`` (name -> array); ``point``: each of the runs ``cvt``'s point (-1 for none)."""
+    n = p["n_repeats"]
+    counted = point >= 0
+
+    def anyof_runs(hit: np.ndarray) -> np.ndarray:  # per point: whether any of its runs is ``hit``
+        return np.bincount(point[counted & hit], minlength=len(n)) > 0
+
+    run_flags = [f.split(",") for f in cvt["flags"].tolist()]
+    of_runs = {
+        x: anyof_runs(np.array([x in f for f in run_flags], dtype=bool)) for x in ("oil_out_of_tolerance", "transient")
+    }
+    anyof = {
+        c: anyof_runs(cvt[c].to_numpy(bool)) for c in ("input_equipment_extrapolated", "output_equipment_extrapolated")
+    }
     # a mean reading beyond the sensor's full scale: outside the range its accuracy class is
     # stated for (the plausibility check refuses only beyond SENSOR_OVERLOAD_FACTOR times it)
     above = {
-        ch: np.abs(p[ch].to_numpy(dtype=float)) > sensors[ch].full_scale
+        ch: np.abs(np.asarray(p[ch], dtype=float)) > sensors[ch].full_scale
         for ch in ("input_torque_nm", "output_torque_nm")
         if ch in sensors
     }
-    interpolated = (inp.source == "runs") & ~inp.covers(p["set_input_speed_rpm"].to_numpy(float))
+    interpolated = (inp.source == "runs") & ~inp.covers(np.asarray(p["set_input_speed_rpm"], dtype=float))
     interpolated &= ~anyof["input_equipment_extrapolated"]
-    exceeds = p["efficiency"].to_numpy(float) <= 0.0  # loss >= T_H,in: the output machine drives (Eq. 43)
+    exceeds = np.asarray(p["efficiency"], dtype=float) <= 0.0  # loss >= T_H,in: the output machine drives (Eq. 43)
     flags = []
-    for k in range(len(p)):
+    for k in range(len(n)):
         f = []
         if n[k] < expected_repeats:
             f.append("missing_repeat")
         if n[k] == 1:
             f.append("single_repeat")
-        f += [x for x in ("oil_out_of_tolerance", "transient") if x in run_flags[k]]
+        f += [x for x, hit in of_runs.items() if hit[k]]
         f += [x for x, hit in anyof.items() if hit[k]]
         if interpolated[k]:
             f.append("input_equipment_interpolated")

@@ -47,20 +47,23 @@ def setpoint_problems(runs: pd.DataFrame) -> pd.Series:
 
     ``runs``: the used runs with their window means and ``set_*`` columns (``runs.parquet``'s names).
     """
-    reasons = pd.Series("", index=runs.index, dtype=object)
+    reasons = [""] * len(runs)
+    kinds = runs["kind"].to_numpy()
     for kind, checks in TOLERANCES.items():
-        sub = runs[runs["kind"] == kind]
+        rows = np.flatnonzero(kinds == kind)
+        if rows.size == 0:
+            continue
         for col, set_col, tol, floor, unit in checks:
-            if sub.empty:
-                continue
-            m, s = sub[col].to_numpy(float), sub[set_col].to_numpy(float)
+            m, s = runs[col].to_numpy(float)[rows], runs[set_col].to_numpy(float)[rows]
             others = np.unique(s[np.isfinite(s)])
             with np.errstate(invalid="ignore"):
                 off = np.abs(m - s) > np.maximum(tol * np.abs(s), floor)
-            for k in np.flatnonzero(off & (reasons.loc[sub.index] == "").to_numpy()):
+            for k in np.flatnonzero(off):
+                if reasons[rows[k]]:
+                    continue  # the first channel off names the run's problem
                 dev = f"{100 * (m[k] / s[k] - 1):+.1f} %" if s[k] else f"{m[k] - s[k]:+.3g} {unit}"
-                reasons.loc[sub.index[k]] = (
+                reasons[rows[k]] = (
                     f"measured {col} {m[k]:.4g} {unit} is {dev} from the set {s[k]:g} {unit} in runs.csv (allowed "
                     f"±{100 * tol:g} % or {floor:g} {unit}): {_cause(m[k], s[k], others[others != s[k]], tol, unit)}"
                 )
-    return reasons
+    return pd.Series(reasons, index=runs.index, dtype=object)

@@ -28,13 +28,14 @@ else both are flagged ``off_surface``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from benchkit.reduce.causes import NM_PER_LBFFT
+from benchkit.reduce.grouping import group_rows, sorted_by
 
 #: how many of max(u95, scatter) a point may depart from the surface
 DEPART_K = 5.0
@@ -62,6 +63,24 @@ def _terms(x: np.ndarray, t: np.ndarray, n_speeds: int, n_torques: int) -> np.nd
 TERMS = "1, T, n, T·n, T² (3 or more torques), sqrt n (3 or more speeds); n in 1000 r/min, T the CVT input torque"
 
 
+def _median(v: np.ndarray) -> float:
+    """``np.median(v)`` of a 1-d array, the same number at a fraction of its overhead: the middle
+    order statistic, or the mean of the two middle ones; NaN where ``v`` holds one."""
+    h = v.size // 2
+    if v.size % 2:
+        p = np.partition(v, (h, v.size - 1))
+        return p[-1] if np.isnan(p[-1]) else p[h]
+    p = np.partition(v, (h - 1, h, v.size - 1))
+    return p[-1] if np.isnan(p[-1]) else (p[h - 1] + p[h]) / 2.0
+
+
+def _converged(new: np.ndarray, old: np.ndarray) -> bool:
+    """``np.allclose(new, old, rtol=1e-10, atol=1e-12)``, written out (numpy's ``isclose`` formula)."""
+    with np.errstate(invalid="ignore"):
+        close = (np.abs(new - old) <= 1e-12 + 1e-10 * np.abs(old)) & np.isfinite(old) | (new == old)
+    return bool(close.all())
+
+
 def robust_fit(a: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
     """Bisquare IRLS (Huber first, from least squares): coefficients, the residuals' robust scale
     and the final weights."""
@@ -69,7 +88,7 @@ def robust_fit(a: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, np.ndar
     scale, w = 0.0, np.ones(len(y))
     for it in range(_ITER):
         r = y - a @ beta
-        scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+        scale = 1.4826 * float(_median(np.abs(r - _median(r))))
         if scale <= 1e-12:
             break
         u = r / scale
@@ -82,7 +101,7 @@ def robust_fit(a: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, np.ndar
         if np.count_nonzero(w) <= a.shape[1]:
             break
         new = np.linalg.lstsq(a * sw[:, None], y * sw, rcond=None)[0]
-        done = it >= 5 and np.allclose(new, beta, rtol=1e-10, atol=1e-12)
+        done = it >= 5 and _converged(new, beta)
         beta = new
         if done:
             break
@@ -115,16 +134,43 @@ HYPOTHESES: tuple[Hypothesis, ...] = (
 )
 
 
-def _fit_ratio(
-    g: pd.DataFrame, limit_u: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict, Callable] | None:
+#: the points table's columns the checks read (as float arrays, :func:`_columns`)
+_COLUMNS = (
+    "set_ratio",
+    "set_input_speed_rpm",
+    "set_input_torque_nm",
+    "cvt_input_torque_nm",
+    "torque_loss_nm",
+    "torque_loss_u95_nm",
+    "input_torque_nm",
+    "output_torque_nm",
+    "input_equipment_loss_nm",
+    "output_equipment_loss_nm",
+    "ratio_measured",
+)
+
+
+def _columns(points: pd.DataFrame) -> dict:
+    """The columns of :data:`_COLUMNS` as float arrays and ``point_id`` as a list, taken once."""
+    col: dict = {c: points[c].to_numpy(float) for c in _COLUMNS}
+    col["point_id"] = points["point_id"].tolist()
+    return col
+
+
+def _row(col: dict, i: int) -> dict:
+    """Point ``i`` of :func:`_columns`' arrays: column -> value."""
+    return {c: v[i] for c, v in col.items()}
+
+
+def _fit_ratio(col: dict, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict, Callable] | None:
     """(loss, leave-one-out prediction, tolerance, leave-one-out coefficients of the departing points,
-    design) of one ratio. Every point is screened with the fit's leverages; a point near or past the
-    limit is fitted again without it (the robust fit from scratch), and judged on that."""
-    x = g["set_input_speed_rpm"].to_numpy(float) / 1000.0
-    t = g["cvt_input_torque_nm"].to_numpy(float)
-    y = g["torque_loss_nm"].to_numpy(float)
-    n_s, n_t = len(np.unique(x)), len(np.unique(g["set_input_torque_nm"]))
+    design) of the points ``rows`` of one ratio (:func:`_columns`). Every point is screened with the
+    fit's leverages; a point near or past the limit is fitted again without it (the robust fit from
+    scratch), and judged on that."""
+    x = col["set_input_speed_rpm"][rows] / 1000.0
+    t = col["cvt_input_torque_nm"][rows]
+    y = col["torque_loss_nm"][rows]
+    n_s, n_t = len(np.unique(x)), len(np.unique(col["set_input_torque_nm"][rows]))
 
     def design(xv, tv):
         return _terms(np.atleast_1d(xv), np.atleast_1d(tv), n_s, n_t)
@@ -134,8 +180,8 @@ def _fit_ratio(
     if ok.sum() < a.shape[1] + 3:
         return None  # too few points to tell a departure from the fit
     beta, scale, w = robust_fit(a[ok], y[ok])
-    tol = np.maximum(limit_u, scale)
-    pred = np.full(len(g), np.nan)
+    tol = np.maximum(col["torque_loss_u95_nm"][rows], scale)
+    pred = np.full(len(rows), np.nan)
     pred[ok] = _loo_screen(a[ok], y[ok], beta, w)
     betas = {}
     for k in np.flatnonzero(ok & (np.abs(y - pred) > 0.8 * DEPART_K * tol)):
@@ -146,8 +192,9 @@ def _fit_ratio(
     return y, pred, tol, betas, design
 
 
-def corrected_loss(pt: pd.Series, h: Hypothesis, i0: float) -> tuple[float, float]:
-    """(T_H,in, loss) [N·m] of the point had its channel not had the error ``h``."""
+def corrected_loss(pt: Mapping, h: Hypothesis, i0: float) -> tuple[float, float]:
+    """(T_H,in, loss) [N·m] of the point (or run) ``pt`` (column -> value) had its channel not had the
+    error ``h``."""
     t_inc, t_dc = h.torques(float(pt["input_torque_nm"]), float(pt["output_torque_nm"]))
     t_h_in = t_inc - float(pt["input_equipment_loss_nm"])  # Eq. 40
     return t_h_in, t_h_in - (t_dc + float(pt["output_equipment_loss_nm"])) / (
@@ -156,49 +203,58 @@ def corrected_loss(pt: pd.Series, h: Hypothesis, i0: float) -> tuple[float, floa
 
 
 def _order_breaks(t: np.ndarray, loss: np.ndarray, u95: np.ndarray) -> list[tuple[int, str]]:
-    """(index of the upper point, what breaks) for each torque-neighbour pair out of physical order."""
-    out = []
-    for k in range(len(t) - 1):
-        tol = float(np.hypot(u95[k], u95[k + 1]))
-        if (t[k + 1] - loss[k + 1]) < (t[k] - loss[k]) - tol:
-            out.append((k, "the output torque falls as the input torque rises"))
-        elif loss[k + 1] < loss[k] - tol:
-            out.append((k, "the loss falls as the input torque rises (more torque out than added in)"))
-    return out
+    """(k, what breaks) for each torque-neighbour pair k, k + 1 out of physical order."""
+    tol = np.hypot(u95[:-1], u95[1:])
+    falls_out = (t[1:] - loss[1:]) < (t[:-1] - loss[:-1]) - tol
+    falls_loss = loss[1:] < loss[:-1] - tol
+    return [
+        (int(k), "the output torque falls as the input torque rises")
+        if falls_out[k]
+        else (int(k), "the loss falls as the input torque rises (more torque out than added in)")
+        for k in np.flatnonzero(falls_out | falls_loss)
+    ]
 
 
-def _neighbour_check(points: pd.DataFrame, i0: float, out: pd.DataFrame) -> None:
-    """The neighbour rule of the module docstring, written into ``out`` (in place), for the points
-    the surface did not already exclude."""
-    for _, g in points[out["decision"] != "exclude"].groupby(["set_ratio", "set_input_speed_rpm"]):
-        g = g.sort_values("cvt_input_torque_nm")
-        t, loss, u95 = (g[c].to_numpy(float) for c in ("cvt_input_torque_nm", "torque_loss_nm", "torque_loss_u95_nm"))
+def _culprit(col: dict, rows: np.ndarray, k: int, i0: float) -> tuple[int, Hypothesis, float] | None:
+    """(position in ``rows``, cause, corrected loss) of the point of the broken pair ``k``, ``k + 1``
+    (``rows``: one torque sweep in torque order) that a hypothesis puts back in order with its other
+    neighbour too; None where none does."""
+    t, loss, u95 = (col[c][rows] for c in ("cvt_input_torque_nm", "torque_loss_nm", "torque_loss_u95_nm"))
+    # a point whose output torque is negative (the output machine driving) is the suspect first
+    first = k if t[k] - loss[k] < 0 <= t[k + 1] - loss[k + 1] else k + 1
+    for j in (first, 2 * k + 1 - first):
+        for h in HYPOTHESES:
+            t2, l2 = t.copy(), loss.copy()
+            t2[j], l2[j] = corrected_loss(_row(col, rows[j]), h, i0)
+            lo, hi = max(j - 1, 0), min(j + 2, len(t))
+            if l2[j] >= -u95[j] and not _order_breaks(t2[lo:hi], l2[lo:hi], u95[lo:hi]):
+                return j, h, l2[j]
+    return None
+
+
+def _neighbour_check(col: dict, i0: float, decision: list[str], reason: list[str]) -> None:
+    """The neighbour rule of the module docstring, written into ``decision`` and ``reason`` (per
+    point, in place), for the points the surface did not already exclude."""
+    kept = np.flatnonzero([d != "exclude" for d in decision])
+    ids = col["point_id"]
+    for sweep in group_rows(col["set_ratio"][kept], col["set_input_speed_rpm"][kept]):
+        rows = kept[sweep]
+        rows = rows[sorted_by(col["cvt_input_torque_nm"][rows])]
+        t, loss, u95 = (col[c][rows] for c in ("cvt_input_torque_nm", "torque_loss_nm", "torque_loss_u95_nm"))
         for k, what in _order_breaks(t, loss, u95):
-            pair = f"{g['point_id'].iloc[k]} and {g['point_id'].iloc[k + 1]}: {what}"
-            culprit = None
-            # a point whose output torque is negative (the output machine driving) is the suspect first
-            first = k if t[k] - loss[k] < 0 <= t[k + 1] - loss[k + 1] else k + 1
-            for j in (first, 2 * k + 1 - first):
-                for h in HYPOTHESES:
-                    t2, l2 = t.copy(), loss.copy()
-                    t2[j], l2[j] = corrected_loss(g.iloc[j], h, i0)
-                    lo, hi = max(j - 1, 0), min(j + 2, len(t))
-                    if l2[j] >= -u95[j] and not _order_breaks(t2[lo:hi], l2[lo:hi], u95[lo:hi]):
-                        culprit = (j, h, l2[j])
-                        break
-                if culprit:
-                    break
+            pair = f"{ids[rows[k]]} and {ids[rows[k + 1]]}: {what}"
+            culprit = _culprit(col, rows, k, i0)
             if culprit:
                 j, h, l2j = culprit
-                out.loc[g.index[j], ["decision", "reason"]] = (
-                    "exclude",
-                    f"point {g['point_id'].iloc[j]} against its torque neighbours ({pair}): likely cause: {h.name} "
-                    f"(the loss would be {l2j:.4g} N·m): excluded",
+                decision[rows[j]] = "exclude"
+                reason[rows[j]] = (
+                    f"point {ids[rows[j]]} against its torque neighbours ({pair}): likely cause: {h.name} "
+                    f"(the loss would be {l2j:.4g} N·m): excluded"
                 )
             else:
-                for j in (k, k + 1):
-                    if out.loc[g.index[j], "decision"] == "ok":
-                        out.loc[g.index[j], ["decision", "reason"]] = ("flag", f"torque neighbours {pair}")
+                for i in (rows[k], rows[k + 1]):
+                    if decision[i] == "ok":
+                        decision[i], reason[i] = "flag", f"torque neighbours {pair}"
 
 
 def surface_check(points: pd.DataFrame, i0: float) -> pd.DataFrame:
@@ -206,21 +262,25 @@ def surface_check(points: pd.DataFrame, i0: float) -> pd.DataFrame:
 
     ``points``: the points table (``points.parquet``'s columns).
     """
-    out = pd.DataFrame({"prediction": np.nan, "limit": np.nan, "decision": "ok", "reason": ""}, index=points.index)
-    for _, g in points.groupby("set_ratio"):
-        fit = _fit_ratio(g, g["torque_loss_u95_nm"].to_numpy(float))
+    col = _columns(points)
+    prediction, limit = np.full(len(points), np.nan), np.full(len(points), np.nan)
+    decision, reason = ["ok"] * len(points), [""] * len(points)
+    for rows in group_rows(col["set_ratio"]):
+        fit = _fit_ratio(col, rows)
         if fit is None:
             continue
         y, pred, tol, betas, design = fit
-        out.loc[g.index, "prediction"] = pred
-        out.loc[g.index, "limit"] = DEPART_K * tol
+        prediction[rows] = pred
+        limit[rows] = DEPART_K * tol
         for k in np.flatnonzero(np.abs(y - pred) > DEPART_K * tol):
-            out.loc[g.index[k], ["decision", "reason"]] = _judge(g.iloc[k], i0, pred[k], tol[k], betas[k], design)
-    _neighbour_check(points, i0, out)
-    return out
+            decision[rows[k]], reason[rows[k]] = _judge(_row(col, rows[k]), i0, pred[k], tol[k], betas[k], design)
+    _neighbour_check(col, i0, decision, reason)
+    return pd.DataFrame(
+        {"prediction": prediction, "limit": limit, "decision": decision, "reason": reason}, index=points.index
+    )
 
 
-def _judge(pt: pd.Series, i0: float, pred: float, tol: float, beta: np.ndarray, design: Callable) -> tuple[str, str]:
+def _judge(pt: Mapping, i0: float, pred: float, tol: float, beta: np.ndarray, design: Callable) -> tuple[str, str]:
     """("exclude", reason naming the cause) where a hypothesis explains the departure, else ("flag", reason)."""
     loss = float(pt["torque_loss_nm"])
     what = (
