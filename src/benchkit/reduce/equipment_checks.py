@@ -76,9 +76,9 @@ def run_problems(runs: pd.DataFrame, sensors: dict, ranges: dict[str, float]) ->
     return pd.Series(reasons, index=runs.index, dtype=object)
 
 
-def _falls(sub: pd.DataFrame, kind: str) -> str | None:
-    ch, set_col = LOSS_CHANNEL[kind]
-    g = sub.groupby(set_col)[ch]
+def _falls(set_speed: np.ndarray, loss: np.ndarray, files: list[str], kind: str) -> str | None:
+    """Rule 3 for the used runs of ``kind``: their set speeds, losses [N·m] and files."""
+    g = pd.Series(loss, index=set_speed).groupby(level=0)
     stats = pd.DataFrame({"mean": g.mean(), "std": g.std(), "size": g.size()})
     dof = np.where(stats["size"] > 1, stats["size"] - 1.0, 0.0)
     if len(stats) < 2 or dof.sum() == 0:
@@ -89,11 +89,11 @@ def _falls(sub: pd.DataFrame, kind: str) -> str | None:
     critical = float(sps.t.ppf(1.0 - FALL_ALPHA, dof.sum()))
     for k in range(len(m) - 1):
         if m[k] - m[k + 1] > critical * np.hypot(se[k], se[k + 1]):
-            files = {s: sorted(sub.loc[sub[set_col] == s, "file"]) for s in (speeds[k], speeds[k + 1])}
+            at = {s: sorted(f for f, v in zip(files, set_speed) if v == s) for s in (speeds[k], speeds[k + 1])}
             return (
                 f"{kind} loss falls with speed: {m[k]:.3g} N·m at {speeds[k]:g} r/min "
-                f"({', '.join(files[speeds[k]])}) but {m[k + 1]:.3g} N·m at {speeds[k + 1]:g} r/min "
-                f"({', '.join(files[speeds[k + 1]])}), {(m[k] - m[k + 1]) / np.hypot(se[k], se[k + 1]):.0f} standard "
+                f"({', '.join(at[speeds[k]])}) but {m[k + 1]:.3g} N·m at {speeds[k + 1]:g} r/min "
+                f"({', '.join(at[speeds[k + 1]])}), {(m[k] - m[k + 1]) / np.hypot(se[k], se[k + 1]):.0f} standard "
                 "errors: a bearing, seal or joint loss rises with speed; check those runs (sign, unit, set speed)"
             )
     return None
@@ -102,7 +102,7 @@ def _falls(sub: pd.DataFrame, kind: str) -> str | None:
 def campaign_problems(runs: pd.DataFrame) -> list[str]:
     """Rules 3 and 4 over every listed equipment run of ``runs`` (``status`` used or excluded)."""
     out = []
-    kinds, status = runs["kind"].to_numpy(), runs["status"].to_numpy()
+    kinds, status, files = runs["kind"].to_numpy(), runs["status"].to_numpy(), runs["file"].to_numpy()
     for kind, (ch, set_col) in LOSS_CHANNEL.items():
         listed = np.flatnonzero(kinds == kind)
         used = listed[status[listed] == "used"]
@@ -112,7 +112,11 @@ def campaign_problems(runs: pd.DataFrame) -> list[str]:
                 f"{runs['reason'].iloc[listed[0]]}): the CVT points cannot be corrected for that loss"
             )
             continue
-        fall = _falls(runs[[set_col, ch, "file"]].iloc[used], kind) if len(used) else None
+        fall = (
+            _falls(runs[set_col].to_numpy(float)[used], runs[ch].to_numpy(float)[used], files[used].tolist(), kind)
+            if len(used)
+            else None
+        )
         if fall:
             out.append(fall)
     return out

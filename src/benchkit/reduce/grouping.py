@@ -1,5 +1,6 @@
-"""Rows grouped by equal keys with numpy: the order ``DataFrame.groupby`` iterates in, at a fraction
-of its cost, for the checks that loop over a campaign's ratios, torque sweeps or points."""
+"""Rows grouped by equal keys, sort orders and medians with numpy: the groups ``DataFrame.groupby``
+iterates and the numbers ``DataFrame.sort_values`` and ``np.median`` give, at a fraction of their
+overhead, for the checks that loop over a campaign's ratios, torque sweeps or points."""
 
 from __future__ import annotations
 
@@ -33,7 +34,16 @@ def group_rows(*keys: np.ndarray) -> list[np.ndarray]:
     for k in keys:
         v = k[rows]
         change |= v[1:] != v[:-1]
-    return np.split(rows, np.flatnonzero(change) + 1)
+    edges = [0, *(np.flatnonzero(change) + 1).tolist(), rows.size]
+    return [rows[a:b] for a, b in zip(edges[:-1], edges[1:])]
+
+
+def group_codes(groups: list[np.ndarray], n: int) -> np.ndarray:
+    """Each of ``n`` rows' group number in ``groups`` (:func:`group_rows`), -1 for a row in none."""
+    codes = np.full(n, -1, dtype=np.intp)
+    for i, rows in enumerate(groups):
+        codes[rows] = i
+    return codes
 
 
 def sorted_by(values: np.ndarray) -> np.ndarray:
@@ -42,3 +52,16 @@ def sorted_by(values: np.ndarray) -> np.ndarray:
     nan = np.isnan(values)
     idx = np.flatnonzero(~nan)
     return np.concatenate([idx[values[idx].argsort(kind="quicksort")], np.flatnonzero(nan)])
+
+
+def median(v: np.ndarray) -> float:
+    """``np.median`` of a 1-d array, the same number: the middle order statistic, or the mean of the
+    two middle ones; NaN where ``v`` holds one or is empty."""
+    if v.size == 0:
+        return np.nan
+    h = v.size // 2
+    if v.size % 2:
+        p = np.partition(v, (h, v.size - 1))
+        return p[-1] if np.isnan(p[-1]) else p[h]
+    p = np.partition(v, (h - 1, h, v.size - 1))
+    return p[-1] if np.isnan(p[-1]) else (p[h - 1] + p[h]) / 2.0

@@ -20,11 +20,13 @@ Each failure is a message; any one fails the campaign's gate (nothing is committ
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pandas as pd
 
 from benchkit.reduce.causes import NM_PER_LBFFT
-from benchkit.reduce.grouping import group_rows
+from benchkit.reduce.grouping import group_rows, median
 
 #: the smallest median incremental efficiency accepted for a mechanical transmission [-]
 MIN_INCREMENTAL_EFFICIENCY = 0.75
@@ -39,11 +41,17 @@ MAX_NAMED = 6
 def theil_sen(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     """(slope, intercept) of the Theil-Sen line: the median of the pairwise slopes, the median of
     y - slope t (robust against a few bad points; pairs at one abscissa are left out)."""
-    i, j = np.triu_indices(len(t), 1)
+    i, j = _pairs(len(t))
     dt = t[j] - t[i]
     keep = dt != 0
-    slope = float(np.median((y[j] - y[i])[keep] / dt[keep]))
-    return slope, float(np.median(y - slope * t))
+    slope = float(median((y[j] - y[i])[keep] / dt[keep]))
+    return slope, float(median(y - slope * t))
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The index pairs i < j of ``n`` points (``np.triu_indices(n, 1)``), made once per ``n``."""
+    return np.triu_indices(n, 1)
 
 
 def sweeps(cvt: pd.DataFrame, i0: float) -> pd.DataFrame:
@@ -69,7 +77,7 @@ def sweeps(cvt: pd.DataFrame, i0: float) -> pd.DataFrame:
             continue
         slope, icpt = theil_sen(t, y)
         resid = y - icpt - slope * t
-        s = 1.4826 * float(np.median(np.abs(resid - np.median(resid))))
+        s = 1.4826 * float(median(np.abs(resid - median(resid))))
         se = s * np.sqrt(1.0 / len(t) + t.mean() ** 2 / max(np.sum((t - t.mean()) ** 2), 1e-12))
         gear = float(np.nanmean(gears[g])) * i0
         rows.append(

@@ -12,12 +12,14 @@ Readings adopted (``docs/paper-readings.md``):
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pandas as pd
 from scipy import stats
 
 from benchkit.reduce.equipment import InputEquipmentLoss, OutputEquipmentLoss
-from benchkit.reduce.grouping import group_rows
+from benchkit.reduce.grouping import group_codes, group_rows, median
 
 POINT_KEYS = ["set_ratio", "set_input_speed_rpm", "set_input_torque_nm"]
 #: coverage factor of the expanded uncertainty (about 95 % for a normal distribution)
@@ -118,8 +120,9 @@ def outlier_bounds(cvt: pd.DataFrame, k: float) -> tuple[pd.Series, pd.Series]:
     speed (the spin loss moves with each run's oil temperature)."""
     loss = cvt["torque_loss_nm"].to_numpy(float)
     ratio, speed, torque = (cvt[c].to_numpy(float) for c in POINT_KEYS)
-    points = group_rows(ratio, speed, torque)  # in groupby's order, as the std below
-    sd = cvt.groupby(POINT_KEYS)["torque_loss_nm"].std().to_numpy(float)
+    points = group_rows(ratio, speed, torque)
+    code = group_codes(points, len(loss))
+    sd = pd.Series(loss[code >= 0]).groupby(code[code >= 0]).std().to_numpy(float)  # pandas' std, per point
     med, size = np.full(len(loss), np.nan), np.zeros(len(loss))
     for rows in points:
         med[rows], size[rows] = _median(loss[rows]), len(rows)
@@ -138,8 +141,7 @@ def outlier_bounds(cvt: pd.DataFrame, k: float) -> tuple[pd.Series, pd.Series]:
 
 def _median(v: np.ndarray) -> float:
     """The median of the non-NaN values of ``v`` (NaN where there are none), as pandas takes it."""
-    v = v[~np.isnan(v)]
-    return float(np.median(v)) if v.size else np.nan
+    return median(v[~np.isnan(v)])
 
 
 def flag_outliers(cvt: pd.DataFrame, k: float) -> pd.Series:
@@ -157,12 +159,12 @@ def _pooled_std(points: dict, s: np.ndarray, n: np.ndarray) -> np.ndarray:
     point's own s has n - 1 = 2, with which k = 2 would cover about 82 %, not 95 %.
     """
     dof = np.where((n > 1) & np.isfinite(s), n - 1.0, 0.0)
-    frame = pd.DataFrame(
-        {"r": points["set_ratio"], "n": points["set_input_speed_rpm"], "ss": dof * np.nan_to_num(s) ** 2, "dof": dof}
-    )
-    sums = frame.groupby(["r", "n"])[["ss", "dof"]].transform("sum")
+    sweep = group_codes(group_rows(points["set_ratio"], points["set_input_speed_rpm"]), len(dof))
+    frame = pd.DataFrame({"ss": dof * np.nan_to_num(s) ** 2, "dof": dof}, index=sweep)
+    sums = frame[sweep >= 0].groupby(level=0).sum()  # pandas' sums, per (ratio, speed)
+    ss, d = (np.append(sums[c].to_numpy(float), np.nan)[sweep] for c in ("ss", "dof"))  # -1: NaN
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.sqrt(np.where(sums["dof"] > 0, sums["ss"] / sums["dof"], np.nan))
+        return np.sqrt(np.where(d > 0, ss / d, np.nan))
 
 
 _MEAN_COLUMNS = (
@@ -191,14 +193,19 @@ def point_table(
     cvt: pd.DataFrame, campaign: str, expected_repeats: int, inp: InputEquipmentLoss, sensors: dict, i0: float
 ) -> pd.DataFrame:
     """Statistics of the repeats per point, uncertainty parts, and point flags."""
-    g = cvt.groupby(POINT_KEYS, sort=True)
-    mean = g[[*_MEAN_COLUMNS, "output_equipment_u_input_nm"]].mean()
-    std = g[["ratio_measured", "torque_loss_nm", "efficiency"]].std()
-    n = g.size().to_numpy()
-    keys = mean.index.to_frame(index=False)
+    keys = [cvt[k].to_numpy(float) for k in POINT_KEYS]
+    points = group_rows(*keys)  # the points in groupby(POINT_KEYS)'s order
+    point = group_codes(points, len(cvt))
+    runs = point >= 0
+    columns = (*_MEAN_COLUMNS, "output_equipment_u_input_nm", "oil_temp_min_c", "oil_temp_max_c")
+    values = {c: cvt[c].to_numpy()[runs] for c in columns}
+    g = pd.DataFrame(values, index=point[runs]).groupby(level=0)  # pandas' sums, by each run's point
+    mean, std = g.mean(), g[["ratio_measured", "torque_loss_nm", "efficiency"]].std()
+    n = np.bincount(point[runs], minlength=len(points))
+    first = np.array([rows[0] for rows in points], dtype=int)
     # the columns gathered first and made a table once (a column added to a table one by one costs more)
-    p: dict = {"campaign": campaign, "point_id": [point_id(r, s, t) for r, s, t in mean.index]}
-    p.update({k: keys[k].to_numpy() for k in POINT_KEYS})
+    p: dict = {"campaign": campaign, "point_id": [point_id(*k) for k in zip(*(k[first].tolist() for k in keys))]}
+    p.update({k: v[first] for k, v in zip(POINT_KEYS, keys)})
     p["n_repeats"] = n
     p["n_repeats_expected"] = expected_repeats
     means = dict(zip(mean.columns, mean.to_numpy().T))  # one float block: its columns, taken at once
@@ -215,7 +222,7 @@ def point_table(
         p[f"{name}_ci95_low{unit}"] = p[name + unit] - half * s
         p[f"{name}_ci95_high{unit}"] = p[name + unit] + half * s
     _budget(p, stds["torque_loss_nm"], means["output_equipment_u_input_nm"], inp, sensors, i0)
-    p["flags"] = _point_flags(p, cvt, g.ngroup().to_numpy(), expected_repeats, inp, sensors)
+    p["flags"] = _point_flags(p, cvt, point, expected_repeats, inp, sensors)
     return pd.DataFrame(p, index=pd.RangeIndex(len(n)))
 
 
@@ -262,9 +269,7 @@ def _budget(p: dict, s_loss: np.ndarray, u_eq_fit: np.ndarray, inp, sensors: dic
     p["efficiency_u95"] = COVERAGE_K * u_eff_c
 
 
-def _point_flags(
-    p: pd.DataFrame, cvt: pd.DataFrame, point: np.ndarray, expected_repeats: int, inp, sensors: dict
-) -> list[str]:
+def _point_flags(p: dict, cvt: pd.DataFrame, point: np.ndarray, expected_repeats: int, inp, sensors: dict) -> list[str]:
     """The comma-separated flags of each point (``benchkit.reduce.schema.POINT_FLAGS``) of the point
     columns ``p`` (name -> array); ``point``: each of the runs ``cvt``'s point (-1 for none)."""
     n = p["n_repeats"]
@@ -290,19 +295,12 @@ def _point_flags(
     interpolated = (inp.source == "runs") & ~inp.covers(np.asarray(p["set_input_speed_rpm"], dtype=float))
     interpolated &= ~anyof["input_equipment_extrapolated"]
     exceeds = np.asarray(p["efficiency"], dtype=float) <= 0.0  # loss >= T_H,in: the output machine drives (Eq. 43)
-    flags = []
-    for k in range(len(n)):
-        f = []
-        if n[k] < expected_repeats:
-            f.append("missing_repeat")
-        if n[k] == 1:
-            f.append("single_repeat")
-        f += [x for x, hit in of_runs.items() if hit[k]]
-        f += [x for x, hit in anyof.items() if hit[k]]
-        if interpolated[k]:
-            f.append("input_equipment_interpolated")
-        f += [ch.removesuffix("_nm") + "_above_full_scale" for ch, hit in above.items() if hit[k]]
-        if exceeds[k]:
-            f.append("loss_exceeds_input")
-        flags.append(",".join(f))
-    return flags
+    hits = {"missing_repeat": n < expected_repeats, "single_repeat": n == 1, **of_runs, **anyof}
+    hits["input_equipment_interpolated"] = interpolated
+    hits.update({ch.removesuffix("_nm") + "_above_full_scale": hit for ch, hit in above.items()})
+    hits["loss_exceeds_input"] = exceeds
+    names = list(hits)
+    return [
+        ",".join(itertools.compress(names, row))
+        for row in zip(*(np.broadcast_to(h, len(n)).tolist() for h in hits.values()))
+    ]

@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from benchkit.reduce.causes import NM_PER_LBFFT
-from benchkit.reduce.grouping import group_rows, sorted_by
+from benchkit.reduce.grouping import group_rows, median, sorted_by
 
 #: how many of max(u95, scatter) a point may depart from the surface
 DEPART_K = 5.0
@@ -63,17 +63,6 @@ def _terms(x: np.ndarray, t: np.ndarray, n_speeds: int, n_torques: int) -> np.nd
 TERMS = "1, T, n, T·n, T² (3 or more torques), sqrt n (3 or more speeds); n in 1000 r/min, T the CVT input torque"
 
 
-def _median(v: np.ndarray) -> float:
-    """``np.median(v)`` of a 1-d array, the same number at a fraction of its overhead: the middle
-    order statistic, or the mean of the two middle ones; NaN where ``v`` holds one."""
-    h = v.size // 2
-    if v.size % 2:
-        p = np.partition(v, (h, v.size - 1))
-        return p[-1] if np.isnan(p[-1]) else p[h]
-    p = np.partition(v, (h - 1, h, v.size - 1))
-    return p[-1] if np.isnan(p[-1]) else (p[h - 1] + p[h]) / 2.0
-
-
 def _converged(new: np.ndarray, old: np.ndarray) -> bool:
     """``np.allclose(new, old, rtol=1e-10, atol=1e-12)``, written out (numpy's ``isclose`` formula)."""
     with np.errstate(invalid="ignore"):
@@ -88,7 +77,7 @@ def robust_fit(a: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, np.ndar
     scale, w = 0.0, np.ones(len(y))
     for it in range(_ITER):
         r = y - a @ beta
-        scale = 1.4826 * float(_median(np.abs(r - _median(r))))
+        scale = 1.4826 * float(median(np.abs(r - median(r))))
         if scale <= 1e-12:
             break
         u = r / scale
