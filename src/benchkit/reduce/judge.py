@@ -146,8 +146,8 @@ def _surface(
         warnings.append(
             f"{len(flagged)} point(s) kept and flagged off_surface: " + "; ".join(flagged["reason"][:3]) + more
         )
-    hit = points["point_id"].isin(flagged.index)
-    points.loc[hit, "flags"] = (points.loc[hit, "flags"] + ",off_surface").str.strip(",")
+        hit = points["point_id"].isin(flagged.index)
+        points.loc[hit, "flags"] = (points.loc[hit, "flags"] + ",off_surface").str.strip(",")
     return points, stats
 
 
