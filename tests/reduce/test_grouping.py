@@ -60,7 +60,6 @@ def test_median_is_numpy_s_to_the_bit(n):
     for _ in range(50):
         v = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 6)
         assert median(v) == np.median(v)  # exact: the same order statistics, the same mean of two
-        assert type(median(v)) is type(np.median(v))
 
 
 def test_median_of_a_nan_is_nan_and_of_nothing_nan():

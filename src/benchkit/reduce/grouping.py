@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from benchkit.io.robust import median_finite
+
 
 def group_rows(*keys: np.ndarray) -> list[np.ndarray]:
     """Row positions of each group of equal ``keys``.
@@ -55,13 +57,8 @@ def sorted_by(values: np.ndarray) -> np.ndarray:
 
 
 def median(v: np.ndarray) -> float:
-    """``np.median`` of a 1-d array, the same number: the middle order statistic, or the mean of the
-    two middle ones; NaN where ``v`` holds one or is empty."""
-    if v.size == 0:
+    """``np.median`` of a 1-d array, the same number (:func:`benchkit.io.robust.median_finite`'s
+    order statistics); NaN where ``v`` holds a NaN or is empty."""
+    if v.size == 0 or np.isnan(v).any():
         return np.nan
-    h = v.size // 2
-    if v.size % 2:
-        p = np.partition(v, (h, v.size - 1))
-        return p[-1] if np.isnan(p[-1]) else p[h]
-    p = np.partition(v, (h - 1, h, v.size - 1))
-    return p[-1] if np.isnan(p[-1]) else (p[h - 1] + p[h]) / 2.0
+    return float(median_finite(v))
