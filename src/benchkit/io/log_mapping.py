@@ -2,7 +2,8 @@
 
 Tables (CSV, Parquet) keep their time column; files whose channels carry their own time bases
 (MDF4, TDMS) are put on one grid by :mod:`benchkit.io.resample`. The result is an Arrow table
-with the contract's column names and units, validated afterwards like any CSV log.
+with the contract's column names and units, validated afterwards like any CSV log; for the
+reducer, a timed log's channels come as one float64 array instead (:func:`contract_matrix`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import pyarrow.compute as pc
 
 from benchkit.io.channel_map import CONTRACT_CHANNELS, LogSource
 from benchkit.io.errors import InputError
-from benchkit.io.formats.base import RawLog
+from benchkit.io.formats.base import RawLog, TimedLog
 from benchkit.io.resample import common_grid
 from benchkit.io.units import UnitProblem, conversion, same_unit
 
@@ -62,8 +63,48 @@ def contract_table(
     """The contract channels ``needed`` of a read log as an Arrow table (see the module docstring)."""
     if isinstance(raw, pa.Table):
         return _tabular(path, raw, source, needed)
+    t, values = _closed_after(raw, _timed, path, raw, source, needed, sample_rate_hz, tolerance)
+    return pa.table({"time_s": t, **values})
+
+
+def contract_matrix(
+    path: Path, raw: TimedLog, source: LogSource, needed, sample_rate_hz: float, tolerance: float
+) -> tuple[list[str], np.ndarray]:
+    """The contract channels ``needed`` of a log with its own time bases (MDF4, TDMS) as one array.
+
+    The values of :func:`contract_table`'s columns, without the Arrow table: what the run's
+    checks (:func:`~benchkit.io.run_log.validate_matrix`) take.
+
+    Parameters
+    ----------
+    path : Path
+        The run's file, for messages.
+    raw : TimedLog
+        The read file (closed here once its channels are taken).
+    source : LogSource
+        The campaign's channel map.
+    needed : sequence of str
+        The contract channels of the run's kind, ``time_s`` first.
+    sample_rate_hz : float
+        The campaign's rate [Hz], the grid of channels with their own time bases.
+    tolerance : float
+        Allowed relative deviation of a channel's median interval from 1 / rate.
+
+    Returns
+    -------
+    names : list of str
+        ``time_s`` and the channels, in ``needed`` order.
+    values : numpy.ndarray
+        float64, a row per sample and a column per name.
+    """
+    t, values = _closed_after(raw, _timed, path, raw, source, needed, sample_rate_hz, tolerance)
+    return ["time_s", *values], np.column_stack([t, *values.values()])
+
+
+def _closed_after(raw, fn, *args):
+    """``fn(*args)``, closing the read file ``raw`` (where it has a ``close``) whatever happens."""
     try:
-        return _timed(path, raw, source, needed, sample_rate_hz, tolerance)
+        return fn(*args)
     finally:
         close = getattr(raw, "close", None)
         if close is not None:
@@ -95,7 +136,10 @@ def _tabular(path: Path, table: pa.Table, source: LogSource, needed) -> pa.Table
     return pa.table(out)
 
 
-def _timed(path: Path, log, source: LogSource, needed, sample_rate_hz, tolerance) -> pa.Table:
+def _timed(
+    path: Path, log, source: LogSource, needed, sample_rate_hz, tolerance
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Time stamps [s] and contract channel -> values of a log with its own time bases."""
     wanted = []
     for c in needed or CONTRACT_CHANNELS:
         if c != "time_s":
@@ -122,4 +166,4 @@ def _timed(path: Path, log, source: LogSource, needed, sample_rate_hz, tolerance
         values = {c: v for c, (_, _, v) in series.items()}
     else:
         t, values = common_grid(path, series, sample_rate_hz, tolerance)
-    return pa.table({"time_s": t, **values})
+    return t, values

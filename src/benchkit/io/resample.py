@@ -28,7 +28,7 @@ def check_time_base(path: Path, channel: str, t: np.ndarray, sample_rate_hz: flo
     ``sample_rate_hz`` sequence (strictly increasing, median interval within ``tolerance``)."""
     if len(t) < 2:
         raise InputError(path, f"only {len(t)} samples (truncated?)", channel=channel)
-    dt = np.diff(t)
+    dt = t[1:] - t[:-1]  # numpy.diff's values, without its dispatch
     if not (dt > 0).all():
         k = int(np.argmax(~(dt > 0))) + 2
         raise InputError(
@@ -70,10 +70,12 @@ def common_grid(
     """
     items = list(series.items())
     checked: list[np.ndarray] = []  # distinct time bases, each checked once
+    raw: list[bytes] = []  # their bytes: equal bytes are equal stamps (a checked base has no NaN)
     for _, (name, t, _) in items:
-        if not any(t is u or (len(t) == len(u) and np.array_equal(t, u)) for u in checked):
+        if not any(_same_stamps(t, u, b) for u, b in zip(checked, raw)):
             check_time_base(path, name, t, sample_rate_hz, tolerance)
             checked.append(t)
+            raw.append(t.tobytes())
     if len(checked) == 1:
         return checked[0], {c: v for c, (_, _, v) in items}
     start = max(float(t[0]) for _, t, _ in series.values())
@@ -84,3 +86,13 @@ def common_grid(
     n = int(np.floor((end - start) * sample_rate_hz + 1e-6)) + 1
     grid = start + np.arange(n) / sample_rate_hz
     return grid, {c: np.interp(grid, t, v) for c, (_, t, v) in items}
+
+
+def _same_stamps(t: np.ndarray, u: np.ndarray, u_bytes: bytes) -> bool:
+    """``t`` holds the time stamps of the checked base ``u`` (``u_bytes``: its bytes): the same
+    array, the same bytes, or (-0.0 against 0.0) equal values."""
+    if t is u:
+        return True
+    if len(t) != len(u):
+        return False
+    return (t.dtype == u.dtype and t.tobytes() == u_bytes) or bool(np.array_equal(t, u))

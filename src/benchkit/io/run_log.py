@@ -22,7 +22,7 @@ from benchkit.io.channel_map import DEFAULT_SOURCE, LogSource
 from benchkit.io.errors import InputError
 from benchkit.io.formats import choose_format, csv_dialect
 from benchkit.io.formats.csv_dialect import NOTES_KEY
-from benchkit.io.log_mapping import contract_table
+from benchkit.io.log_mapping import contract_matrix, contract_table
 from benchkit.io.robust import median_finite
 
 #: channels each kind of run must have (contract section 1)
@@ -109,12 +109,18 @@ def run_bytes(path: Path) -> tuple[bytes, str]:
 def _table(path: Path, data: bytes, source: LogSource, kind: str | None, sample_rate_hz: float | None) -> pa.Table:
     """The Arrow table of a run log's bytes, its channels under the contract's names and units."""
     fmt = choose_format(path, data)
-    raw = fmt.read(path, data, source)
+    return _mapped_table(path, fmt.name, fmt.read(path, data, source), source, kind, sample_rate_hz)
+
+
+def _mapped_table(
+    path: Path, fmt_name: str, raw, source: LogSource, kind: str | None, sample_rate_hz: float | None
+) -> pa.Table:
+    """:func:`_table` of a format reader's result ``raw`` (a file of format ``fmt_name``)."""
     if isinstance(raw, pa.Table) and not source.mapped:
         return raw
     if kind is None and not isinstance(raw, pa.Table):
         raise InputError(
-            path, f"{fmt.name} logs are read for bench runs (benchkit reduce) only; give this log as CSV or Parquet"
+            path, f"{fmt_name} logs are read for bench runs (benchkit reduce) only; give this log as CSV or Parquet"
         )
     needed = CHANNELS_BY_KIND[kind] if kind is not None else None
     notes = table_notes(raw) if isinstance(raw, pa.Table) else []
@@ -229,12 +235,16 @@ def validate_matrix(
     path: Path, names: list[str], values: np.ndarray, kind: str, sample_rate_hz: float, duration_s: float
 ) -> RunLog:
     """:func:`validate_table` of a run given as its column ``names`` and a float64 array of
-    ``values``, a column per name (:func:`~benchkit.io.formats.csv_dialect.plain_numeric`)."""
+    ``values``, a column per name (:func:`~benchkit.io.formats.csv_dialect.plain_numeric`,
+    :func:`~benchkit.io.log_mapping.contract_matrix`)."""
     needed = CHANNELS_BY_KIND[kind]
     columns = require_columns(path, names, needed)
     _enough_samples(path, len(values), sample_rate_hz, duration_s)
     idx = {c: i for i, c in enumerate(columns)}  # a repeated name: its last column, as in numeric_matrix
-    return _checked(path, values[:, [idx[c] for c in needed]], [], kind, sample_rate_hz, duration_s)
+    take = [idx[c] for c in needed]
+    if take != list(range(values.shape[1])):  # already the kind's channels in order: no copy
+        values = values[:, take]
+    return _checked(path, values, [], kind, sample_rate_hz, duration_s)
 
 
 def _enough_samples(path: Path, n: int, sample_rate_hz: float, duration_s: float) -> None:
@@ -254,7 +264,7 @@ def _checked(
         x = _bridge_nan_gaps(path, x, finite, needed)
         flags.append(f"nan_gap:{n - len(x)}")
     t = x[:, 0]
-    dt = np.diff(t)
+    dt = t[1:] - t[:-1]  # numpy.diff's values, without its dispatch
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0)) + 2
         raise InputError(
@@ -301,9 +311,12 @@ def run_from_bytes(
     """Read and validate one run log from its bytes (:func:`run_bytes`).
 
     A plain numeric CSV file (:func:`~benchkit.io.formats.csv_dialect.plain_numeric`) of a
-    campaign without a channel map is parsed straight into an array; every other file goes
-    through the format's reader (:func:`read_table`) and :func:`validate_table`. Both give the
-    same channels and the same errors.
+    campaign without a channel map is parsed straight into an array, and the channels of a file
+    with its own time bases (MDF4, TDMS) are put into one
+    (:func:`~benchkit.io.log_mapping.contract_matrix`): both are checked by
+    :func:`validate_matrix`. Every other file goes through the format's reader
+    (:func:`read_table`) and :func:`validate_table`. All give the same channels and the same
+    errors.
 
     Parameters
     ----------
@@ -321,11 +334,18 @@ def run_from_bytes(
         The campaign's nominal run length [s].
     """
     source = source or DEFAULT_SOURCE
-    if not source.mapped and choose_format(path, data) is csv_dialect.FORMAT:
+    fmt = choose_format(path, data)
+    if not source.mapped and fmt is csv_dialect.FORMAT:
         plain = csv_dialect.plain_numeric(data, source.csv)
         if plain is not None:
             return validate_matrix(path, *plain, kind, sample_rate_hz, duration_s)
-    table = _table(path, data, source, kind, sample_rate_hz)
+    raw = fmt.read(path, data, source)
+    if not isinstance(raw, pa.Table):  # MDF4, TDMS: their channels as one array, no Arrow table
+        names, values = contract_matrix(
+            path, raw, source, CHANNELS_BY_KIND[kind], sample_rate_hz, SAMPLE_RATE_TOLERANCE
+        )
+        return validate_matrix(path, names, values, kind, sample_rate_hz, duration_s)
+    table = _mapped_table(path, fmt.name, raw, source, kind, sample_rate_hz)
     return validate_table(path, table, kind, sample_rate_hz, duration_s)
 
 

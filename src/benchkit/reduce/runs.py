@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -89,8 +90,10 @@ def _check_magnitudes(path: Path, log: RunLog, kind: str, limits: tuple[tuple[st
     (``limits``: (channel, largest plausible |sample|) pairs; the first channel beyond is named)."""
     if not limits:
         return
-    by_channel = dict(limits)
-    bound = np.array([by_channel.get(c, np.inf) for c in CHANNELS_BY_KIND[kind]])
+    try:
+        bound = _bounds(kind, limits)
+    except TypeError:  # limits given as lists: not hashable, not cached
+        bound = _bounds.__wrapped__(kind, limits)
     if (np.abs(log.matrix) <= bound).all():
         return
     ch = log.channels
@@ -108,6 +111,15 @@ def _check_magnitudes(path: Path, log: RunLog, kind: str, limits: tuple[tuple[st
                 f"rig's declared range ±{limit:g} {unit} ({int(bad.sum())} sample(s))",
                 channel=name,
             )
+
+
+@lru_cache(maxsize=64)
+def _bounds(kind: str, limits: tuple[tuple[str, float], ...]) -> np.ndarray:
+    """The largest plausible |sample| of each column of a ``kind`` run's matrix (inf: no limit)."""
+    by_channel = dict(limits)
+    bound = np.array([by_channel.get(c, np.inf) for c in CHANNELS_BY_KIND[kind]])
+    bound.flags.writeable = False
+    return bound
 
 
 def _window_stats(path: Path, log: RunLog, job: RunJob) -> dict:
@@ -139,9 +151,9 @@ def _window_stats(path: Path, log: RunLog, job: RunJob) -> dict:
     if "oil_temp_c" in ch:
         oil = ch["oil_temp_c"][start:]
         out["oil_temp_c"], out["oil_temp_min_c"], out["oil_temp_max_c"] = (
-            float(oil.mean()),
-            float(oil.min()),
-            float(oil.max()),
+            float(np.add.reduce(oil) / len(oil)),  # numpy.mean's sum and division, without its dispatch
+            float(np.minimum.reduce(oil)),
+            float(np.maximum.reduce(oil)),
         )
         lo, hi = job.oil_setpoint_c - job.oil_tolerance_c, job.oil_setpoint_c + job.oil_tolerance_c
         if not lo <= out["oil_temp_c"] <= hi:

@@ -94,9 +94,8 @@ def settle_index(x: np.ndarray, rule: SteadyRule) -> int:
     ref = median_finite(tail)
     noise = 1.4826 * median_finite(np.abs(tail - ref))
     band = np.maximum(np.maximum(rule.noise_k * noise, rule.rel_band * np.abs(ref)), rule.abs_band)
-    outside = (np.abs(x[:half] - ref) > band).any(axis=1)
-    hits = np.flatnonzero(outside)
-    return int(hits[-1]) + 1 if hits.size else 0
+    hits = np.flatnonzero(np.abs(x[:half] - ref) > band)  # row-major: the last hit is in the last row outside
+    return int(hits[-1]) // x.shape[1] + 1 if hits.size else 0
 
 
 def window_start(x: np.ndarray, rule: SteadyRule, sample_rate_hz: float) -> int:
@@ -129,11 +128,11 @@ def drift_test(w: np.ndarray, alpha: float) -> DriftTest:
     if n < 4:
         nan = np.full(w.shape[1], np.nan)
         return DriftTest(nan, nan, nan, np.inf, nan, mean)
-    k = np.arange(n, dtype=float) - 0.5 * (n - 1)
+    k, k_col = _centred_index(n)
     sxx = n * (n * n - 1) / 12.0  # sum of k² for k centred on the window's middle
     wc = w - mean
     slope = (k @ wc) / sxx
-    resid = wc - k[:, None] * slope
+    resid = wc - k_col * slope
     ss = np.einsum("ij,ij->j", resid, resid)
     lag = np.einsum("ij,ij->j", resid[1:], resid[:-1])
     sd = np.sqrt((ss + slope * slope * sxx) / (n - 1))  # total sum of squares = residual + trend
@@ -141,9 +140,20 @@ def drift_test(w: np.ndarray, alpha: float) -> DriftTest:
         rho = np.minimum(np.maximum(lag / ss, 0.0), MAX_RHO)
         se_slope = np.sqrt(ss / (n - 2) / sxx * (1.0 + rho) / (1.0 - rho))
         t = np.abs(slope) / se_slope
-    t = np.where(ss > 0, t, np.where(slope != 0, np.inf, 0.0))
+    flat = ~(ss > 0)
+    if flat.any():  # a constant channel: no noise to judge by; any trend at all is a drift
+        t = np.where(flat, np.where(slope != 0, np.inf, 0.0), t)
     span = n - 1.0
     return DriftTest(slope * span, se_slope * span, t, _critical(alpha, n - 2), sd, mean)
+
+
+@lru_cache(maxsize=256)
+def _centred_index(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The sample index centred on a window of ``n`` samples, as a row and as a column (cached:
+    one per window length; read-only)."""
+    k = np.arange(n, dtype=float) - 0.5 * (n - 1)
+    k.flags.writeable = False
+    return k, k[:, None]
 
 
 @lru_cache(maxsize=256)

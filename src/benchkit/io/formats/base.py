@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import threading
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -61,23 +62,71 @@ def first_line(exc: BaseException) -> str:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
+class _QuietFilter(logging.Filter):
+    """Drops a library's log records below CRITICAL while one of its files is read (``depth`` > 0)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.depth = 0
+        self.lock = threading.Lock()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return self.depth == 0 or record.levelno >= logging.CRITICAL
+
+
+#: logger name -> its filter and the number of loggers there were when it was last installed
+_QUIET: dict[str, tuple[_QuietFilter, int]] = {}
+
+
+def _quiet_filter(logger: str) -> _QuietFilter:
+    """The filter of ``logger``, on it and on every logger below it (``nptdms.reader``, which has
+    handlers of its own); installed once, and again on loggers created since."""
+    manager = logging.Logger.manager
+    known, n = _QUIET.get(logger, (None, -1))
+    if known is not None and n == len(manager.loggerDict):
+        return known
+    flt = known or _QuietFilter()
+    prefix = logger + "."
+    for name in [logger, *(x for x in list(manager.loggerDict) if x.startswith(prefix))]:
+        log = logging.getLogger(name)
+        if flt not in log.filters:
+            log.addFilter(flt)
+    _QUIET[logger] = (flt, len(manager.loggerDict))
+    return flt
+
+
 @contextmanager
 def quiet_library(logger: str, module_prefix: str):
-    """Silence a reader library while it reads one file: its log records below ERROR, and the
+    """Silence a reader library while it reads one file: its log records below CRITICAL, and the
     exceptions its half-built objects raise from ``__del__`` after a failed read (the failure
-    itself reaches the user as an :class:`~benchkit.io.errors.InputError`)."""
-    log = logging.getLogger(logger)
-    level, hook = log.level, sys.unraisablehook
+    itself reaches the user as an :class:`~benchkit.io.errors.InputError`).
+
+    The records are dropped by a :class:`logging.Filter` installed once on the library's loggers,
+    not by changing their level (``Logger.setLevel`` clears the cache of every logger: a cost
+    per file read). The library's own level and handlers are left as the user set them.
+
+    Parameters
+    ----------
+    logger : str
+        The library's logger (``asammdf``); the loggers below it are silenced too.
+    module_prefix : str
+        The start of the module name of the library's classes whose ``__del__`` exceptions are
+        dropped (``asammdf``).
+    """
+    flt = _quiet_filter(logger)
+    hook = sys.unraisablehook
 
     def unraisable(u):
         if getattr(getattr(u, "object", None), "__module__", "").startswith(module_prefix):
             return
         hook(u)
 
-    log.setLevel(logging.CRITICAL)
+    with flt.lock:
+        flt.depth += 1
     sys.unraisablehook = unraisable
     try:
         yield
     finally:
         sys.unraisablehook = hook
-        log.setLevel(level)
+        with flt.lock:
+            flt.depth -= 1

@@ -86,6 +86,12 @@ class MdfLog:
             values = np.asarray(sig.samples)
             if values.dtype.kind not in "fiub":
                 raise InputError(self.path, f"channel holds {values.dtype} values, expected numbers", channel=name)
+            if values.ndim != 1:
+                raise InputError(
+                    self.path,
+                    f"channel holds an array of {values.shape[1:]} values per sample, expected one number",
+                    channel=name,
+                )
             out.append(
                 Series(
                     np.asarray(sig.timestamps, dtype=np.float64),
@@ -101,11 +107,13 @@ def read_mdf(path: Path, data: bytes, source) -> MdfLog:
     :class:`~benchkit.io.formats.base.LogFormat`'s ``read``'s); :class:`InputError` naming the file."""
     from asammdf import MDF
 
+    stream = io.BytesIO(data)
     with quiet_library("asammdf", "asammdf"):
         try:
-            return MdfLog(path, MDF(io.BytesIO(data)))
+            return MdfLog(path, MDF(stream))
         except Exception as exc:  # asammdf raises many types (struct, value, MdfException) for a bad file
-            problem = first_line(exc)
+            # asammdf names the stream by its repr, a memory address: the same file, another reason each run
+            problem = first_line(exc).replace(f"'{stream!r}'", "the file").replace(repr(stream), "the file")
             del exc
         gc.collect()  # the half-built MDF object goes now, while its failing __del__ is silenced
     raise InputError(path, f"unreadable MDF file (truncated or corrupt?): {problem}")
