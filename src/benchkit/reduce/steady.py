@@ -90,11 +90,11 @@ def settle_index(x: np.ndarray, rule: SteadyRule) -> int:
     column; finite, as :func:`~benchkit.io.run_log.validate_table` leaves a run)."""
     x = x.reshape(len(x), -1)
     half = len(x) // 2
-    tail = x[half:]
-    ref = median_finite(tail)
-    noise = 1.4826 * median_finite(np.abs(tail - ref))
+    ref = median_finite(x[half:])
+    dev = np.abs(x - ref)  # both halves' distance from the reference at once
+    noise = 1.4826 * median_finite(dev[half:])
     band = np.maximum(np.maximum(rule.noise_k * noise, rule.rel_band * np.abs(ref)), rule.abs_band)
-    hits = np.flatnonzero(np.abs(x[:half] - ref) > band)  # row-major: the last hit is in the last row outside
+    hits = np.flatnonzero(dev[:half] > band)  # row-major: the last hit is in the last row outside
     return int(hits[-1]) // x.shape[1] + 1 if hits.size else 0
 
 
