@@ -50,7 +50,7 @@ def big_raw(paper_campaign, tmp_path):
 def test_sigkill_inside_reduce_kills_the_workers_and_the_next_run_proceeds(big_raw, tmp_path):
     p = tmp_path / "p"
     cmd = [sys.executable, "-m", "benchkit.cli", "pipeline", "--raw", str(big_raw), "--processed", str(p),
-           "--conditions", COND, "--workers", "2"]
+           "--conditions", COND, "--workers", "3"]  # this process reads too: 2 worker processes
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     deadline = time.monotonic() + 60

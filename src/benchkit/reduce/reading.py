@@ -6,7 +6,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,11 +76,13 @@ def open_campaign(folder: Path) -> Campaign:
 
 
 def _executor(workers: int, n_jobs: int) -> Executor | None:
+    """The pool of ``workers - 1`` processes that read beside this one (:func:`_shared`); None:
+    this process reads alone."""
     w = workers or os.cpu_count() or 1
     if w <= 1 or n_jobs < 64:  # small campaigns: process start-up costs more than it saves
         return None
     return ProcessPoolExecutor(
-        max_workers=w,
+        max_workers=w - 1,
         mp_context=mp.get_context("fork" if sys.platform != "win32" else "spawn"),
         initializer=worker_init,
         initargs=(os.getpid(),),
@@ -124,6 +126,25 @@ def _on_backend(jobs: list[RunJob], backend, progress: bool, label: str) -> Iter
     return (row for k in range(len(chunks)) for row in done[k])
 
 
+def _shared(ex: Executor, jobs: list[RunJob], chunk: int) -> Iterator[tuple]:
+    """The summaries of ``jobs`` in their order, read by ``ex``'s processes and by this one.
+
+    Every chunk is queued on ``ex``; this process takes chunks from the back of the queue, each one
+    no worker has started yet (its future can still be cancelled), until it meets the workers, and
+    hands on the finished ones in order meanwhile (for the progress bar). Which process reads a
+    chunk changes nothing in its summaries.
+    """
+    chunks = [tuple(jobs[k : k + chunk]) for k in range(0, len(jobs), chunk)]
+    futures = [ex.submit(summarise_chunk, c) for c in chunks]
+    here: dict[int, list[tuple]] = {}
+    last = len(chunks) - 1
+    for k in range(len(chunks)):
+        while last >= k and not futures[k].done() and futures[last].cancel():  # queued: read it here
+            here[last] = summarise_chunk(chunks[last])
+            last -= 1
+        yield from here.pop(k) if k in here else futures[k].result()
+
+
 def summaries(jobs: list[RunJob], workers: int, progress: bool = False, label: str = "", backend=None) -> pd.DataFrame:
     """:func:`~benchkit.reduce.runs.summarise_run` of every job, as a table of :data:`SUMMARY_FIELDS`:
     on ``backend`` (in chunks) where it :func:`spreads`, else on ``workers`` local processes."""
@@ -135,7 +156,7 @@ def summaries(jobs: list[RunJob], workers: int, progress: bool = False, label: s
         it = map(summarise_run, jobs)
     else:
         chunk = max(1, min(256, len(jobs) // (8 * (workers or os.cpu_count() or 1))))
-        it = ex.map(summarise_run, jobs, chunksize=chunk)
+        it = _shared(ex, jobs, chunk)
     try:
         if progress:
             it = _track(it, len(jobs), label)
