@@ -1,8 +1,8 @@
 """Benchmark: `benchkit reduce` of the bundled campaign written as MDF4 and as CSV, against the
 bare read of the same files by asammdf and pyarrow, on 1 and 2 processes, beside the previous code.
 
-Usage: python benchmarks/reduce_formats.py [--previous REV] [--repeat 3] [--workdir /tmp/benchkit-formats]
-                                           [--json out.json]
+Usage: python benchmarks/reduce_formats.py [--previous REV] [--repeat 3] [--scale 1] [--formats mf4 csv]
+                                           [--workdir /tmp/benchkit-formats] [--json out.json]
 
 ``reduce`` is this tree's ``reduce_campaign``, ``before`` that of benchkit at ``--previous``
 (default ``integ``, extracted by benchmarks/previous.py), each in a fresh subprocess.
@@ -24,12 +24,12 @@ import argparse
 import json
 import os
 import statistics
-
-import pandas as pd
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import pandas as pd
 
 CHILD = r'''
 import json, resource, sys, time
@@ -84,6 +84,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None, help="Also write the figures to this JSON file.")
     ap.add_argument("--previous", default="integ", help="The git revision to compare with (default: integ).")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--scale", type=int, default=1, help="The sample campaign x this many repeats (default 1).")
+    ap.add_argument("--formats", nargs="+", default=["mf4", "csv"], choices=["mf4", "csv"])
     args = ap.parse_args()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -94,11 +96,11 @@ def main() -> None:
     prev_root = str(extract(args.previous))
 
     results = {}
-    for fmt in ("mf4", "csv"):
-        folder = args.workdir / "raw" / fmt
+    for fmt in args.formats:
+        folder = args.workdir / "raw" / (fmt if args.scale == 1 else f"x{args.scale}-{fmt}")
         if not folder.exists():
             t0 = time.perf_counter()
-            write_campaign(RigConfig.for_truth("paper", file_format=fmt), folder)
+            write_campaign(RigConfig.for_truth("paper", file_format=fmt, scale=args.scale), folder)
             print(f"wrote {folder} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         def child(mode: str, procs: int, out: Path) -> dict:
             got = subprocess.run([sys.executable, "-c", CHILD, mode, fmt, str(procs), str(folder), str(out), prev_root],
@@ -117,6 +119,7 @@ def main() -> None:
                 row[mode] = statistics.median(g["seconds"] for g in got)
                 row[f"{mode}_cpu"] = statistics.median(g["cpu_seconds"] for g in got)
             row["ratio"] = row["reduce"] / row["bare"]
+            row["runs"] = len(pd.read_csv(folder / "runs.csv"))
             row["ratio_cpu"] = row["reduce_cpu"] / row["bare_cpu"]
             row["ratio_before"] = row["before"] / row["bare"]
             row["ratio_before_cpu"] = row["before_cpu"] / row["bare_cpu"]
@@ -126,13 +129,13 @@ def main() -> None:
             results[f"{fmt}_{procs}proc"] = row
             print(f"{fmt}, {procs} process(es): bare {row['bare']:.2f} s, reduce {row['reduce']:.2f} s, "
                   f"ratio {row['ratio']:.2f} (CPU time {row['ratio_cpu']:.2f})", file=sys.stderr)
-    print("| campaign (805 runs) | processes | bare read, wall (CPU) | reduce, wall (CPU) | reduce / bare, wall (CPU) |"
+    print("| campaign | processes | bare read, wall (CPU) | reduce, wall (CPU) | reduce / bare, wall (CPU) |"
           " before / bare, wall (CPU) |")
     print("|---|---|---|---|---|---|")
     for key, row in results.items():
         fmt, procs = key.split("_")
         bare = "asammdf" if fmt == "mf4" else "pyarrow"
-        print(f"| {fmt.upper()} ({bare}) | {procs[0]} | {row['bare']:.2f} s ({row['bare_cpu']:.2f} s) | "
+        print(f"| {fmt.upper()} ({bare}), {row['runs']} runs | {procs[0]} | {row['bare']:.2f} s ({row['bare_cpu']:.2f} s) | "
               f"{row['reduce']:.2f} s ({row['reduce_cpu']:.2f} s) | {row['ratio']:.2f} ({row['ratio_cpu']:.2f}) | "
               f"{row['ratio_before']:.2f} ({row['ratio_before_cpu']:.2f}) |")
     if args.json:
