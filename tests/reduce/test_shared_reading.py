@@ -21,9 +21,10 @@ def _tagged(chunk):
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
 def test_this_process_reads_the_queued_chunks_from_the_back_and_the_order_is_kept(monkeypatch):
     monkeypatch.setattr(reading, "summarise_chunk", _tagged)
-    jobs = list(range(203))  # 21 chunks of 10, the last one short
+    jobs = list(range(203))
+    chunks = [tuple(jobs[k : k + 10]) for k in range(0, len(jobs), 10)]  # 21 chunks of 10, the last one short
     with ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as ex:
-        got = list(reading._shared(ex, jobs, 10))
+        got = list(reading._shared(ex, chunks))
     assert [job for _, job in got] == jobs  # each job once, in order
     by = [pid for pid, _ in got]
     here = [k for k, pid in enumerate(by) if pid == os.getpid()]

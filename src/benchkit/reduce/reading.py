@@ -110,8 +110,7 @@ def _track(it: Iterable, total: int, label: str) -> Iterable:
 def _on_backend(jobs: list[RunJob], backend, progress: bool, label: str) -> Iterable[tuple]:
     """The summaries of ``jobs`` as chunks of tasks on ``backend``, in the jobs' order; a chunk the
     backend lost is an :class:`InputError` naming the campaign's ``runs.csv`` and the chunk's first file."""
-    size = max(1, min(256, len(jobs) // (8 * backend.workers)))
-    chunks = [tuple(jobs[k : k + size]) for k in range(0, len(jobs), size)]
+    chunks = _chunks(jobs, backend.workers)
     done: dict[int, list[tuple]] = {}
     outs = backend.imap_unordered(summarise_chunk, chunks)
     for out in _track(outs, len(chunks), label) if progress else outs:
@@ -126,15 +125,20 @@ def _on_backend(jobs: list[RunJob], backend, progress: bool, label: str) -> Iter
     return (row for k in range(len(chunks)) for row in done[k])
 
 
-def _shared(ex: Executor, jobs: list[RunJob], chunk: int) -> Iterator[tuple]:
-    """The summaries of ``jobs`` in their order, read by ``ex``'s processes and by this one.
+def _chunks(jobs: list[RunJob], workers: int) -> list[tuple[RunJob, ...]]:
+    """``jobs`` in order, in chunks of about an eighth of a worker's share (1 to 256 runs)."""
+    size = max(1, min(256, len(jobs) // (8 * workers)))
+    return [tuple(jobs[k : k + size]) for k in range(0, len(jobs), size)]
+
+
+def _shared(ex: Executor, chunks: list[tuple[RunJob, ...]]) -> Iterator[tuple]:
+    """The summaries of the jobs in ``chunks`` in their order, read by ``ex``'s processes and by this one.
 
     Every chunk is queued on ``ex``; this process takes chunks from the back of the queue, each one
     no worker has started yet (its future can still be cancelled), until it meets the workers, and
     hands on the finished ones in order meanwhile (for the progress bar). Which process reads a
     chunk changes nothing in its summaries.
     """
-    chunks = [tuple(jobs[k : k + chunk]) for k in range(0, len(jobs), chunk)]
     futures = [ex.submit(summarise_chunk, c) for c in chunks]
     here: dict[int, list[tuple]] = {}
     last = len(chunks) - 1
@@ -155,8 +159,7 @@ def summaries(jobs: list[RunJob], workers: int, progress: bool = False, label: s
     if ex is None:
         it = map(summarise_run, jobs)
     else:
-        chunk = max(1, min(256, len(jobs) // (8 * (workers or os.cpu_count() or 1))))
-        it = _shared(ex, jobs, chunk)
+        it = _shared(ex, _chunks(jobs, workers or os.cpu_count() or 1))
     try:
         if progress:
             it = _track(it, len(jobs), label)

@@ -90,11 +90,7 @@ def _check_magnitudes(path: Path, log: RunLog, kind: str, limits: tuple[tuple[st
     (``limits``: (channel, largest plausible |sample|) pairs; the first channel beyond is named)."""
     if not limits:
         return
-    try:
-        bound = _bounds(kind, limits)
-    except TypeError:  # limits given as lists: not hashable, not cached
-        bound = _bounds.__wrapped__(kind, limits)
-    if (np.abs(log.matrix) <= bound).all():
+    if (np.abs(log.matrix) <= _bounds(kind, limits)).all():
         return
     ch = log.channels
     for name, limit in limits:
